@@ -1,0 +1,7 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""symfilter's filters, one module each; importing this package registers them all."""
+
+from symfilter.filters.add_noise import add_noise
+from symfilter.filters.voxelize import voxelize
+
+__all__ = ["add_noise", "voxelize"]

@@ -1,0 +1,109 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""Steps (a filter with bound arguments) and running a chain of them over a Document."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Protocol
+
+import numpy as np
+
+from symfilter.plugin.cloud import Cloud, Document
+from symfilter.plugin.params import Length
+
+
+class FilterError(RuntimeError):
+    """A filter could not process a layer (the message names the filter and the layer)."""
+
+
+class Runnable(Protocol):
+    name: str
+    label: str
+
+    def run(self, doc: Document) -> tuple[Document, dict[str, Any]]: ...
+
+    def mlx_params(self) -> list[dict[str, str]]: ...
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, Length):
+        return str(value)
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (np.floating,)):
+        return float(value)
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    return value
+
+
+def layer_summary(doc: Document) -> list[dict[str, Any]]:
+    return [{"name": c.name, "role": c.role, "points": len(c),
+             "faces": 0 if c.faces is None else len(c.faces)} for c in doc.layers]
+
+
+@dataclass(frozen=True)
+class Step:
+    """One of our filters with validated arguments; runs on every ``object`` layer."""
+
+    spec: Any  # FilterSpec (import cycle)
+    args: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @property
+    def label(self) -> str:
+        return self.spec.label
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Step) and self.spec.name == other.spec.name and self.args == other.args
+
+    def __hash__(self) -> int:
+        return hash((self.spec.name, tuple(sorted(self.args.items()))))
+
+    def mlx_params(self) -> list[dict[str, str]]:
+        return [p.to_mlx(self.args[p.name]) for p in self.spec.params]
+
+    def run(self, doc: Document) -> tuple[Document, dict[str, Any]]:
+        layers, explained = [], []
+        for layer in doc.layers:
+            if layer.role != "object":
+                layers.append(layer)
+                continue
+            try:
+                outputs = self.spec.call(layer, self.args)
+            except FilterError:
+                raise
+            except Exception as error:  # name the filter and the layer, keep the cause
+                raise FilterError(f"{self.name} on layer {layer.name!r}: {type(error).__name__}: {error}") from error
+            for out in outputs:
+                meta = dict(out.meta)
+                report = meta.pop("report", None)
+                if report is not None:
+                    explained.append({"layer": out.name, **_jsonable(report)})
+                if out.viewpoint is None and layer.viewpoint is not None:
+                    out = out.replace(viewpoint=layer.viewpoint)
+                layers.append(out.replace(meta=meta))
+        doc = Document(layers, current=max(0, len(layers) - 1), source=doc.source)
+        return doc, {"params": _jsonable(self.args), "explain": explained}
+
+
+def run_chain(doc: Document, steps: list[Runnable],
+              progress: Callable[[int, Runnable], None] | None = None) -> tuple[Document, list[dict[str, Any]]]:
+    """Apply ``steps`` in order; return the final document and one report entry per step."""
+    entries = []
+    for index, step in enumerate(steps):
+        if progress is not None:
+            progress(index, step)
+        start = time.perf_counter()
+        doc, entry = step.run(doc)
+        entries.append({"index": index + 1, "filter": step.name, "label": step.label, **entry,
+                        "seconds": round(time.perf_counter() - start, 4), "layers": layer_summary(doc)})
+    return doc, entries
