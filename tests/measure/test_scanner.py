@@ -1,0 +1,164 @@
+# SPDX-License-Identifier: BSD-3-Clause
+import time
+
+import numpy as np
+import pytest
+
+from symfilter.measure import (camera_position_of, evaluate, kinect_sigma, look_at, sample_surface, scan_mesh,
+                               scan_scene, visible_mask)
+
+#: unit cube [0, 1]^3, outward triangles
+CUBE_V = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=float)
+CUBE_F = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                   [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+SMALL = dict(width=160, height=120, focal_px=131.25)
+
+
+def test_look_at_points_the_optical_axis_at_the_target():
+    eye, target = np.array([3.0, 2.0, 1.0]), np.array([0.5, 0.5, 0.5])
+    extrinsic = look_at(eye, target)
+    assert np.allclose(camera_position_of(extrinsic), eye)
+    in_camera = extrinsic[:3, :3] @ target + extrinsic[:3, 3]
+    assert np.allclose(in_camera[:2], 0) and in_camera[2] > 0
+    assert np.allclose(extrinsic[:3, :3] @ extrinsic[:3, :3].T, np.eye(3))
+    assert (extrinsic[:3, :3] @ [0, 0, 1.0])[1] < 0  # world up is image up (camera -y)
+
+
+def test_cube_scan_sees_three_faces_on_the_surface():
+    scan = scan_mesh(CUBE_V, CUBE_F, **SMALL)
+    assert 1000 < len(scan) < 160 * 120
+    assert np.allclose(scan.camera_position - 0.5,
+                       np.linalg.norm(scan.camera_position - 0.5)
+                       * np.array([np.cos(np.radians(30)) * np.cos(np.radians(35)),
+                                   np.cos(np.radians(30)) * np.sin(np.radians(35)), np.sin(np.radians(30))]))
+    # every point lies on a face of the cube; the three camera-facing faces are the seen ones
+    assert np.all(np.abs(scan.points - 0.5) <= 0.5 + 1e-9)
+    on_face = np.isclose(scan.points, 1.0, atol=1e-9)
+    assert set(np.flatnonzero(on_face.any(axis=0))) == {0, 1, 2}
+    assert np.all(on_face.any(axis=1))
+    assert np.allclose(np.linalg.norm(scan.normals, axis=1), 1)
+    assert np.all(np.einsum("ij,ij->i", scan.normals, scan.camera_position - scan.points) > 0)
+    assert np.all(scan.object == 0)
+    assert np.allclose(scan.depth, (scan.points - scan.camera_position) @ scan.extrinsic[2, :3])
+
+
+def test_cube_scan_precision_is_high_and_recall_low():
+    scan = scan_mesh(CUBE_V, CUBE_F, **SMALL)
+    gt = sample_surface(CUBE_V, CUBE_F, n=8192, seed=0)
+    result = evaluate(scan.points, gt, tau=0.02)
+    assert result["precision"] > 0.99
+    assert 0.3 < result["recall"] < 0.6  # three of six faces
+
+
+def test_visible_mask_marks_camera_facing_faces():
+    gt = sample_surface(CUBE_V, CUBE_F, n=6000, seed=1)
+    eye = np.array([3.0, 2.5, 2.0])  # sees x = 1, y = 1, z = 1
+    visible = visible_mask(gt, CUBE_V, CUBE_F, eye)
+    front = np.isclose(gt, 1.0).any(axis=1)
+    assert np.mean(visible == front) > 0.995
+    assert 0.45 < visible.mean() < 0.55
+
+
+def test_visible_mask_of_a_scan_matches_its_points():
+    scan = scan_mesh(CUBE_V, CUBE_F, **SMALL)
+    assert np.all(visible_mask(scan.points, CUBE_V, CUBE_F, scan.camera_position, tol=1e-6))
+
+
+def test_same_seed_same_noisy_points():
+    for noise, kwargs in (("kinect", {}), ("tail10", {"tail_noise": 0.02})):
+        first = scan_mesh(CUBE_V, CUBE_F, noise=noise, seed=7, **kwargs, **SMALL)
+        again = scan_mesh(CUBE_V, CUBE_F, noise=noise, seed=7, **kwargs, **SMALL)
+        other = scan_mesh(CUBE_V, CUBE_F, noise=noise, seed=8, **kwargs, **SMALL)
+        assert np.array_equal(first.points, again.points)
+        assert not np.array_equal(first.points, other.points)
+
+
+def test_kinect_noise_grows_with_depth():
+    assert kinect_sigma(0.4) == pytest.approx(0.0012)
+    assert kinect_sigma(3.0) == pytest.approx(0.0012 + 0.0019 * 2.6**2)
+    spreads = []
+    for distance in (1.0, 4.0):
+        clean = scan_mesh(CUBE_V, CUBE_F, distance=distance, **SMALL)
+        noisy = scan_mesh(CUBE_V, CUBE_F, distance=distance, noise="kinect", seed=0, **SMALL)
+        assert np.array_equal(clean.pixels, noisy.pixels)
+        offsets = noisy.points - clean.points
+        rays = clean.points - clean.camera_position
+        rays /= np.linalg.norm(rays, axis=1, keepdims=True)
+        assert np.allclose(np.cross(offsets, rays), 0, atol=1e-9)  # along the ray
+        along = np.einsum("ij,ij->i", offsets, rays)
+        assert np.std(along) == pytest.approx(np.sqrt(np.mean(kinect_sigma(clean.depth) ** 2)), rel=0.1)
+        spreads.append(np.std(along))
+    assert spreads[1] > 3 * spreads[0]
+
+
+def test_tail10_noise_reaches_its_value_one_time_in_ten():
+    clean = scan_mesh(CUBE_V, CUBE_F, **SMALL)
+    noisy = scan_mesh(CUBE_V, CUBE_F, noise="tail10", tail_noise=0.02, seed=0, **SMALL)
+    assert np.mean(np.abs(noisy.points - clean.points) >= 0.02) == pytest.approx(0.10, abs=0.01)
+
+
+def test_table_points_are_labelled_minus_one():
+    scan = scan_mesh(CUBE_V, CUBE_F, table=True, **SMALL)
+    table = scan.object == -1
+    assert table.any() and (scan.object == 0).any() and set(np.unique(scan.object)) == {-1, 0}
+    assert np.allclose(scan.points[table, 2], 0.0)
+    assert np.allclose(scan.normals[table], [0, 0, 1])
+    assert np.all(scan.points[~table, 2] > -1e-9)
+    cloud = scan.to_cloud()
+    assert np.array_equal(cloud.attrs["object"], scan.object) and np.allclose(cloud.viewpoint, scan.camera_position)
+
+
+def test_scene_labels_each_mesh():
+    shifted = CUBE_V + [0.0, 3.0, 0.0]
+    scan = scan_scene([(CUBE_V, CUBE_F), (shifted, CUBE_F)], azimuth_deg=0.0, **SMALL)
+    assert set(np.unique(scan.object)) == {0, 1}
+    assert np.all(scan.points[scan.object == 1, 1] >= 3.0 - 1e-9)
+    assert len(scan.faces) == 24 and np.array_equal(np.bincount(scan.face_object), [12, 12])
+
+
+def test_target_diagonal_rescales_about_the_centre():
+    scan = scan_mesh(CUBE_V, CUBE_F, target_diagonal=1.0, **SMALL)
+    assert np.linalg.norm(np.ptp(scan.vertices, axis=0)) == pytest.approx(1.0)
+    assert np.allclose(scan.vertices.mean(axis=0), 0.5)
+    assert scan.scale == pytest.approx(1 / np.sqrt(3))
+
+
+def test_extrinsic_overrides_the_orbit():
+    extrinsic = look_at([0.5, 0.5, 4.0], [0.5, 0.5, 0.5], up=(0, 1, 0))
+    scan = scan_mesh(CUBE_V, CUBE_F, extrinsic=extrinsic, **SMALL)
+    assert np.allclose(scan.camera_position, [0.5, 0.5, 4.0])
+    assert np.allclose(scan.points[:, 2], 1.0)  # only the top is seen
+
+
+def test_bad_arguments_are_rejected():
+    with pytest.raises(ValueError, match="'noise' must be one of"):
+        scan_mesh(CUBE_V, CUBE_F, noise="gauss")
+    with pytest.raises(ValueError, match="'tail_noise' must be >= 0"):
+        scan_mesh(CUBE_V, CUBE_F, noise="tail10", tail_noise=-1.0)
+    with pytest.raises(ValueError, match="faces index"):
+        scan_mesh(CUBE_V, CUBE_F + 8)
+
+
+def test_sample_surface_is_seeded_and_area_weighted():
+    first = sample_surface(CUBE_V, CUBE_F, n=12000, seed=4)
+    assert np.array_equal(first, sample_surface(CUBE_V, CUBE_F, n=12000, seed=4))
+    assert not np.array_equal(first, sample_surface(CUBE_V, CUBE_F, n=12000, seed=5))
+    # a box 1 x 1 x 0.01: the two big faces carry ~98 % of the area
+    thin = CUBE_V * [1.0, 1.0, 0.01]
+    points = sample_surface(thin, CUBE_F, n=20000, seed=0)
+    big = np.isclose(points[:, 2], 0.0) | np.isclose(points[:, 2], 0.01)
+    assert np.mean(big) == pytest.approx(2 / 2.04, abs=0.005)
+    counts = np.bincount(np.floor(points[:, 0] * 4).clip(0, 3).astype(int))
+    assert counts.min() > 0.9 * counts.max()
+
+
+def test_full_resolution_scan_is_fast():
+    import open3d as o3d
+
+    sphere = o3d.geometry.TriangleMesh.create_sphere(radius=1.0, resolution=64)  # 16128 triangles
+    vertices, faces = np.asarray(sphere.vertices), np.asarray(sphere.triangles)
+    scan_mesh(vertices, faces, width=64, height=48, focal_px=52.5)
+    start = time.perf_counter()
+    scan = scan_mesh(vertices, faces, noise="kinect")
+    assert time.perf_counter() - start < 1.0
+    assert len(scan) > 20000
