@@ -30,7 +30,13 @@ class Length:
         return self.value * diagonal if self.relative else self.value
 
     def __str__(self) -> str:
-        return f"{self.value * 100!r}%" if self.relative else repr(self.value)
+        if not self.relative:
+            return repr(self.value)
+        for digits in range(1, 18):  # the shortest percentage that parses back to the same fraction
+            text = f"{self.value * 100:.{digits}g}"
+            if float(text) / 100.0 == self.value:
+                return text + "%"
+        return f"{self.value * 100!r}%"
 
     @classmethod
     def parse(cls, text: str) -> "Length":
@@ -208,9 +214,10 @@ class ParamSpec:
             raise ParamError(f"'{self.name}' must have type {' or '.join(accepted)}, not {kind!r}")
         if self.type is Length and kind != "RichString":
             try:
-                return self.validate(float(text))
+                number = float(text)
             except ValueError:
                 raise ParamError(f"'{self.name}' must be a number: {text!r}") from None
+            return self.validate(number)
         return self.parse_text(text)
 
     def to_dict(self) -> dict[str, Any]:

@@ -1,0 +1,174 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""The ``symfilter`` command line: a thin layer over the registry, chains and batch runner."""
+
+from __future__ import annotations
+
+import functools
+import json
+import sys
+from pathlib import Path
+
+import click
+
+from symfilter.cli.options import to_click
+from symfilter.plugin import registry
+from symfilter.plugin.io import DEFAULT_MAX_FILE_MB, DEFAULT_MAX_POINTS
+from symfilter.plugin.mlx import ChainError, read_mlx, write_mlx
+
+EXIT_SOME_FAILED, EXIT_USAGE = 1, 2
+
+
+def _fail(message: str) -> None:
+    click.echo(f"symfilter: error: {message}", err=True)
+    sys.exit(EXIT_USAGE)
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
+@click.version_option(package_name="symfilter")
+def main():
+    """Complete single-view depth scans into whole 3D objects by reflective symmetry.
+
+    Filters compose in MeshLab filter scripts (.mlx) next to MeshLab's own filters.
+    Start with `symfilter filters`, then `symfilter run CHAIN.mlx SCANS/`.
+    """
+
+
+@main.command()
+@click.argument("chain_file", metavar="CHAIN", type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("inputs", metavar="INPUT...", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("-o", "--output", "out_dir", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("symfilter-out"), show_default=True, help="Folder for the results.")
+@click.option("-j", "--jobs", type=click.IntRange(1, 256), default=1, show_default=True,
+              help="Scans processed in parallel (local cores).")
+@click.option("--reproducible", is_flag=True,
+              help="Leave timings out of the JSON reports, so every output is byte-identical across runs.")
+@click.option("--max-file-mb", type=click.FloatRange(min=0.001), default=DEFAULT_MAX_FILE_MB, show_default=True,
+              help="Refuse input files larger than this.")
+@click.option("--max-points", type=click.IntRange(min=1), default=DEFAULT_MAX_POINTS, show_default=True,
+              help="Refuse scans with more points than this.")
+def run(chain_file, inputs, out_dir, jobs, reproducible, max_file_mb, max_points):
+    """Apply the filter script CHAIN (.mlx) to every scan in INPUT (files and/or folders).
+
+    For each scan STEM it writes OUT/STEM.ply (all final layers merged, with `object` and
+    `synthesized` vertex properties), OUT/STEM.mlp + OUT/STEM/NN-LAYER.ply (a MeshLab project of
+    every layer) and OUT/STEM.json (per filter: parameters, seconds, layers, what it found).
+    Exit status: 0 all scans ok, 1 some failed (the others are written), 2 bad chain or usage.
+    """
+    from symfilter.plugin.batch import discover, run_batch, summary_table
+
+    try:
+        chain = read_mlx(chain_file)
+    except ChainError as error:
+        _fail(str(error))
+    missing = [str(p) for p in inputs if not p.exists()]
+    if missing:
+        _fail(f"no such input: {', '.join(missing)}")
+    paths = discover(inputs)
+    if not paths:
+        _fail(f"no scans found in {', '.join(map(str, inputs))} (known extensions: ply pcd xyz pts obj off stl e57 ...)")
+    try:
+        outcomes = run_batch(chain, paths, out_dir, jobs=jobs, reproducible=reproducible,
+                             max_file_mb=max_file_mb, max_points=max_points)
+    except ValueError as error:
+        _fail(str(error))
+    click.echo(summary_table(outcomes))
+    click.echo(f"results in {out_dir}/")
+    if not all(o.ok for o in outcomes):
+        sys.exit(EXIT_SOME_FAILED)
+
+
+@main.command("filters")
+@click.option("--json", "as_json", is_flag=True, help="Machine-readable catalogue.")
+@click.option("--meshlab/--no-meshlab", default=True, show_default=True,
+              help="Also list the MeshLab built-ins available through pymeshlab.")
+def list_filters(as_json, meshlab):
+    """List symfilter's filters and the MeshLab built-ins a chain can use."""
+    from symfilter.plugin import meshlab as bridge
+
+    ours = [spec.to_dict() for spec in registry.specs()]
+    builtins = bridge.python_to_gui() if meshlab else {}
+    if as_json:
+        click.echo(json.dumps({"symfilter": ours, "meshlab": [{"label": gui, "python_name": py}
+                                                              for py, gui in builtins.items()]}, indent=1))
+        return
+    click.echo(f"symfilter filters ({len(ours)}):")
+    width = max(len(s["name"]) for s in ours)
+    for spec in ours:
+        click.echo(f"  {spec['name']:<{width}}  {spec['label']!r} [{spec['category']}]  {spec['summary']}")
+    if meshlab:
+        click.echo(f"\nMeshLab built-ins through pymeshlab ({len(builtins)}), by the GUI name .mlx files use:")
+        for py, gui in sorted(builtins.items(), key=lambda item: item[1].lower()):
+            click.echo(f"  {gui}  ({py})")
+    click.echo("\n`symfilter describe NAME` shows a filter's parameters.")
+
+
+@main.command()
+@click.argument("name")
+def describe(name):
+    """Show one filter: label, category, parameters with defaults, ranges and units."""
+    from symfilter.plugin import meshlab as bridge
+
+    spec = registry.find(name)
+    if spec is not None:
+        click.echo(f"{spec.name}  ({spec.label!r} in .mlx, {spec.python_name}() in Python)  [{spec.category}]")
+        click.echo(f"  {spec.summary}\n\nparameters:")
+        for p in spec.params:
+            info = p.to_dict()
+            extra = f" range [{p.range[0]:g}, {p.range[1]:g}]" if p.range else ""
+            extra += f" one of {list(p.choices)}" if p.choices else ""
+            unit = f" [{p.unit}]" if p.unit else ""
+            click.echo(f"  --{p.name.replace('_', '-')}  {info['type']} = {info['default']}{extra}{unit}\n      {p.doc}")
+        if not spec.params:
+            click.echo("  (none)")
+        return
+    python_name = bridge.find_builtin(name)
+    if python_name is None:
+        _fail(str(registry.UnknownFilter(f"unknown filter {name!r}; see `symfilter filters`")))
+    click.echo(f"{bridge.python_to_gui()[python_name]!r}  MeshLab built-in (pymeshlab {python_name})")
+    click.echo("parameters (pymeshlab name = default on a unit cube):")
+    for key, value in bridge.builtin_defaults(python_name).items():
+        click.echo(f"  {key} = {value!r}")
+
+
+@main.command()
+@click.argument("chain_file", metavar="CHAIN", type=click.Path(dir_okay=False, path_type=Path))
+def check(chain_file):
+    """Validate a filter script without running it; print its steps."""
+    try:
+        chain = read_mlx(chain_file)
+    except ChainError as error:
+        _fail(str(error))
+    for index, step in enumerate(chain.steps, start=1):
+        click.echo(f"{index}. {step.label} ({step.name})")
+    click.echo(f"{chain_file}: ok, {len(chain)} filters")
+
+
+@main.group(chain=True, invoke_without_command=False)
+@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path),
+              help="Write the .mlx here (default: print it).")
+def chain(output):
+    """Build a filter script from chained filters, e.g.
+
+    symfilter chain -o c.mlx voxelize --voxel-size 2% add-noise --seed 3
+    """
+
+
+@chain.result_callback()
+def _write_chain(steps, output):
+    text = write_mlx(steps)
+    if output is None:
+        click.echo(text, nl=False)
+    else:
+        from symfilter.plugin.io import atomic_write
+
+        atomic_write(output, text)
+        click.echo(f"wrote {output} ({len(steps)} filters)", err=True)
+
+
+def _bind(spec, **args):
+    return spec.bind(**args)
+
+
+for _spec in registry.specs():
+    chain.add_command(click.Command(_spec.name, params=[to_click(p) for p in _spec.params],
+                                    help=_spec.summary, callback=functools.partial(_bind, _spec)))

@@ -1,0 +1,224 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""The pymeshlab bridge: MeshLab built-in filters by GUI name, strict .mlx parameter parsing,
+and Cloud <-> MeshSet conversion. The one place pymeshlab's naming rules live."""
+
+from __future__ import annotations
+
+import functools
+import json
+import re
+from dataclasses import dataclass, field
+from importlib import resources
+from typing import Any
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from symfilter.plugin.cloud import Cloud, Document
+from symfilter.plugin.params import ParamError
+from symfilter.plugin.script import FilterError, layer_summary  # noqa: F401  (layer_summary re-used by api)
+
+#: attributes we mirror into MeshLab custom per-vertex scalars
+SCALAR_ATTRS = ("object", "synthesized", "plane", "edge")
+
+
+def _norm(text: str) -> str:
+    return re.sub(r"[^a-z0-9]+", "", text.lower())
+
+
+@functools.lru_cache(maxsize=None)
+def python_to_gui() -> dict[str, str]:
+    """pymeshlab python filter name -> MeshLab GUI name, for filters the installed pymeshlab has."""
+    import pymeshlab
+
+    table = json.loads(resources.files("symfilter.plugin").joinpath("meshlab_names.json").read_text())["filters"]
+    installed = set(pymeshlab.filter_list())
+    return {py: gui for py, gui in sorted(table.items()) if py in installed}
+
+
+@functools.lru_cache(maxsize=None)
+def _gui_lookup() -> dict[str, str]:
+    """Normalised GUI name (and python name) -> python name."""
+    lookup = {}
+    for py, gui in python_to_gui().items():
+        lookup.setdefault(_norm(gui), py)
+        lookup.setdefault(_norm(py), py)
+    return lookup
+
+
+def find_builtin(name: str) -> str | None:
+    """The pymeshlab python name of MeshLab filter ``name`` (GUI or python name), or None."""
+    return _gui_lookup().get(_norm(name))
+
+
+@functools.lru_cache(maxsize=None)
+def builtin_defaults(python_name: str) -> dict[str, Any]:
+    """pymeshlab's parameter names and defaults for a filter (computed on a unit cube)."""
+    import pymeshlab
+
+    meshset = pymeshlab.MeshSet()
+    meshset.create_cube()
+    return dict(meshset.filter_parameter_values(python_name))
+
+
+def _parse_param(attrib: dict[str, str]) -> Any:
+    """A MeshLab ``<Param>`` element's value as pymeshlab wants it; strict where MeshLab is silent."""
+    import pymeshlab
+
+    kind = attrib.get("type", "")
+
+    def number(key: str, cast=float) -> Any:
+        if key not in attrib:
+            raise ParamError(f"{kind} needs attribute {key!r}")
+        try:
+            value = cast(attrib[key])
+        except ValueError:
+            raise ParamError(f"{key}={attrib[key]!r} is not {'an integer' if cast is int else 'a number'}") from None
+        if cast is float and not np.isfinite(value):
+            raise ParamError(f"{key}={attrib[key]!r} is not finite")
+        return value
+
+    if kind == "RichBool":
+        value = attrib.get("value")
+        if value not in ("true", "false"):
+            raise ParamError(f'value={value!r} must be "true" or "false" in lower case '
+                             f"(MeshLab silently reads {value!r} as {'false' if value == 'false' else 'true'})")
+        return value == "true"
+    if kind in ("RichInt", "RichMesh"):
+        return number("value", int)
+    if kind in ("RichFloat", "RichDynamicFloat"):
+        return number("value")
+    if kind == "RichAbsPerc":
+        number("min"), number("max")  # MeshLab drops the param without them
+        return pymeshlab.PureValue(number("value"))
+    if kind == "RichEnum":
+        index, count = number("value", int), number("enum_cardinality", int)
+        if not 0 <= index < count:
+            raise ParamError(f"enum index {index} outside 0..{count - 1}")
+        return index
+    if kind in ("RichPosition", "RichDirection", "RichPoint3f"):
+        return np.array([number(k) for k in "xyz"])
+    if kind in ("RichMatrix44f", "RichMatrix44"):
+        return np.array([number(f"val{i}") for i in range(16)]).reshape(4, 4)
+    if kind == "RichColor":
+        return pymeshlab.Color(*[number(k, int) for k in "rgba"])
+    if kind in ("RichString", "RichOpenFile", "RichSaveFile"):
+        if "value" not in attrib:
+            raise ParamError(f"{kind} needs attribute 'value'")
+        return attrib["value"]
+    raise ParamError(f"unsupported MeshLab parameter type {kind!r}")
+
+
+@dataclass(frozen=True, eq=False)
+class MeshLabStep:
+    """A MeshLab built-in filter from an .mlx, validated against the installed pymeshlab."""
+
+    label: str  # the GUI name as written in the .mlx
+    python_name: str
+    params: tuple[dict[str, str], ...] = ()  # the <Param> attributes as read, for lossless writing
+    kwargs: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def name(self) -> str:
+        return self.python_name
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, MeshLabStep) and (self.python_name, self.params) == (other.python_name, other.params)
+
+    __hash__ = object.__hash__
+
+    @classmethod
+    def from_mlx(cls, label: str, params: list[dict[str, str]]) -> "MeshLabStep":
+        python_name = find_builtin(label)
+        if python_name is None:
+            raise KeyError(label)
+        known = builtin_defaults(python_name)
+        kwargs = {}
+        for attrib in params:
+            raw = attrib.get("name", "")
+            key = _norm(raw)
+            match = next((k for k in known if _norm(k) == key), None)
+            if match is None:
+                raise ParamError(f"unknown parameter {raw!r}; {label!r} takes {[k for k in known] or 'none'}")
+            try:
+                kwargs[match] = _parse_param(attrib)
+            except ParamError as error:
+                raise ParamError(f"parameter {raw!r}: {error}") from None
+        return cls(label, python_name, tuple(dict(p) for p in params), kwargs)
+
+    def mlx_params(self) -> list[dict[str, str]]:
+        return [dict(p) for p in self.params]
+
+    def run(self, doc: Document) -> tuple[Document, dict[str, Any]]:
+        import pymeshlab
+
+        layers = []
+        for layer in doc.layers:
+            if layer.role != "object":
+                layers.append(layer)
+                continue
+            meshset = to_meshset([layer])
+            try:
+                meshset.apply_filter(self.python_name, **self.kwargs)
+            except pymeshlab.PyMeshLabException as error:
+                message = " ".join(str(error).split())
+                raise FilterError(f"{self.label} on layer {layer.name!r}: {message}") from None
+            layers.extend(from_meshset(meshset, layer))
+        doc = Document(layers, current=max(0, len(layers) - 1), source=doc.source)
+        return doc, {"params": {p.get("name", ""): {k: v for k, v in p.items() if k not in ("name", "description", "tooltip")}
+                                for p in self.params}, "explain": [], "python_name": self.python_name}
+
+
+def to_meshset(layers: list[Cloud]):
+    """A ``pymeshlab.MeshSet`` holding ``layers`` (attributes as custom per-vertex scalars)."""
+    import pymeshlab
+
+    meshset = pymeshlab.MeshSet()
+    for cloud in layers:
+        meshset.add_mesh(cloud.to_meshlab(), cloud.name)
+        mesh = meshset.current_mesh()
+        # attributes must be added after add_mesh (adding them before makes saving segfault)
+        for key in SCALAR_ATTRS:
+            if key in cloud.attrs:
+                mesh.add_vertex_custom_scalar_attribute(cloud.attrs[key].astype(np.float64), key)
+    return meshset
+
+
+def _read_scalar(mesh, key: str) -> np.ndarray | None:
+    try:
+        return np.asarray(mesh.vertex_custom_scalar_attribute_array(key))
+    except Exception:  # pymeshlab raises a generic error when the attribute is absent
+        return None
+
+
+def from_meshset(meshset, source: Cloud) -> list[Cloud]:
+    """Layers after a built-in ran on a MeshSet made from ``source``: the current mesh replaces
+    ``source``; other meshes are kept as hidden ``aux`` layers (as MeshLab keeps them)."""
+    current = meshset.current_mesh_id()
+    out: list[Cloud] = []
+    ids, candidate = [], 0
+    while len(ids) < meshset.mesh_number():
+        if meshset.mesh_id_exists(candidate):
+            ids.append(candidate)
+        candidate += 1
+    for mesh_id in ids:
+        mesh = meshset.mesh(mesh_id)
+        label = mesh.label() or source.name
+        cloud = Cloud.from_meshlab(mesh, name=source.name if mesh_id == current else label,
+                                   role=source.role if mesh_id == current else "aux",
+                                   viewpoint=source.viewpoint, meta=source.meta)
+        if mesh_id == current and cloud.colors is None and source.colors is not None and len(cloud) == len(source):
+            cloud = cloud.replace(colors=source.colors)
+        attrs = {}
+        for key, values in source.attrs.items():
+            scalar = _read_scalar(mesh, key) if key in SCALAR_ATTRS else None
+            if scalar is not None and len(scalar) == len(cloud):
+                attrs[key] = scalar.astype(values.dtype)
+            elif len(values) == len(cloud) and mesh_id == 0:
+                attrs[key] = values
+            elif len(source) and len(cloud):
+                # vertex count changed: each new vertex takes the attribute of its nearest source point
+                nearest = cKDTree(source.points).query(cloud.points)[1]
+                attrs[key] = values[nearest]
+        out.append(cloud.replace(attrs=attrs))
+    return sorted(out, key=lambda c: c.role != source.role)  # the current layer first
