@@ -2,6 +2,7 @@
 """symfilter's filters, one module each; importing this package registers them all."""
 
 from symfilter.filters.add_noise import add_noise
+from symfilter.filters.mirror_complete import mirror_complete
 from symfilter.filters.voxelize import voxelize
 
-__all__ = ["add_noise", "voxelize"]
+__all__ = ["add_noise", "mirror_complete", "voxelize"]
