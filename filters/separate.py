@@ -1,0 +1,210 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""Separate: split a scene into its support plane and the objects standing on it (PCL, Rusu)."""
+
+from typing import Annotated
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from symfilter.plugin import Cloud, Length, Param, register, rel
+
+
+def euclidean_clusters(points: np.ndarray, tolerance: float) -> np.ndarray:
+    """Label the connected components of the graph joining points closer than ``tolerance``.
+
+    Returns an (n,) int array of component labels in ``0..k-1``. This is the partition PCL's
+    ``EuclideanClusterExtraction`` grows by repeated radius searches, computed in one pass.
+    """
+    if len(points) == 0:
+        return np.empty(0, dtype=np.int64)
+    pairs = cKDTree(points).query_pairs(tolerance, output_type="ndarray")
+    graph = coo_matrix((np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])),
+                       shape=(len(points), len(points)))
+    return connected_components(graph, directed=False)[1]
+
+
+def is_degenerate(points: np.ndarray, tolerance: float) -> str | None:
+    """Why ``points`` cannot hold a plane (fewer than 3, coincident, collinear), or None."""
+    if len(points) < 3:
+        return f"{len(points)} point(s): a plane needs at least 3"
+    singular = np.linalg.svd(points - points.mean(axis=0), compute_uv=False)
+    if singular[0] <= tolerance:
+        return "all points coincide"
+    if singular[1] <= tolerance * singular[0]:
+        return "all points are collinear"
+    return None
+
+
+def fit_plane(points: np.ndarray, distance: float, iterations: int, seed: int,
+              max_scored: int = 20000) -> tuple[np.ndarray, np.ndarray]:
+    """RANSAC plane ``[a, b, c, d]`` (unit normal, ``n·x + d = 0``) and the inlier mask.
+
+    Seeded numpy RANSAC (Fischler & Bolles, CACM 24(6), 1981): open3d's ``segment_plane`` gives
+    different planes from run to run even after ``o3d.utility.random.seed``. All hypotheses are
+    drawn at once, scored on a seeded sample of at most ``max_scored`` points, and the best is
+    refined by least squares on its inliers (as PCL's ``optimizeModelCoefficients``), robustly.
+    """
+    rng = np.random.default_rng(seed)
+    n = len(points)
+    triples = points[rng.integers(n, size=(iterations, 3))]
+    normals = np.cross(triples[:, 1] - triples[:, 0], triples[:, 2] - triples[:, 0])
+    lengths = np.linalg.norm(normals, axis=1)
+    valid = lengths > 1e-12 * max(float(np.ptp(points, axis=0).max()), 1e-300) ** 2
+    if not valid.any():
+        return np.zeros(4), np.zeros(n, dtype=bool)
+    normals = normals[valid] / lengths[valid, None]
+    offsets = -np.einsum("ij,ij->i", normals, triples[valid, 0])
+    scored = points if n <= max_scored else points[np.sort(rng.choice(n, max_scored, replace=False))]
+    counts = np.empty(len(normals), dtype=np.int64)
+    block = max(1, 4_000_000 // len(scored))
+    for start in range(0, len(normals), block):  # bounded memory: (points x block) distances at a time
+        stop = start + block
+        counts[start:stop] = np.count_nonzero(
+            np.abs(scored @ normals[start:stop].T + offsets[start:stop]) <= distance, axis=0)
+    best = int(np.argmax(counts))
+    model = np.append(normals[best], offsets[best])
+    for _ in range(3):
+        residual = np.abs(points @ model[:3] + model[3])
+        inliers = residual <= distance
+        if not inliers.any():
+            break
+        # refit to the inliers' core (3 robust sigmas): object points that dip into the
+        # threshold band must not tilt the plane, as they do a plain least-squares refit
+        band = max(3.0 * 1.4826 * float(np.median(residual[inliers])), 1e-3 * distance)
+        core = points[residual <= band]
+        if len(core) < 3:
+            break
+        centroid = core.mean(axis=0)
+        normal = np.linalg.svd(core - centroid, full_matrices=False)[2][2]
+        model = np.append(normal, -normal @ centroid)
+    inliers = np.abs(points @ model[:3] + model[3]) <= distance
+    if model[np.argmax(np.abs(model[:3]))] < 0:  # a canonical sign; callers orient the plane
+        model = -model
+    return model, inliers
+
+
+def _clean_meta(cloud: Cloud, **meta) -> dict:
+    return {**{k: v for k, v in cloud.meta.items() if k != "report"}, **meta}
+
+
+@register(category="Segmentation")
+def separate(
+    cloud: Cloud,
+    *,
+    plane_distance: Annotated[Length, Param("Largest distance of a support-plane inlier from the plane.",
+                                            range=(0.0, 1e9), unit="model units")] = rel(0.01),
+    min_plane_fraction: Annotated[float, Param("Smallest share of the points the support plane must hold; "
+                                               "below it the scene has no support plane.",
+                                               range=(0.0, 1.0))] = 0.2,
+    cluster_tolerance: Annotated[Length, Param("Largest gap between two points of one object.",
+                                               range=(0.0, 1e9), unit="model units")] = rel(0.02),
+    min_cluster_size: Annotated[int, Param("Fewest points an object may have.", range=(1, 2**31 - 1))] = 50,
+    max_cluster_size: Annotated[int, Param("Most points an object may have.", range=(1, 2**31 - 1))] = 10**7,
+    iterations: Annotated[int, Param("RANSAC iterations for the support plane.", range=(1, 10**7))] = 1000,
+    seed: Annotated[int, Param("Random seed of the RANSAC; the same seed gives the same plane.",
+                               range=(0, 2**31 - 1))] = 0,
+) -> list[Cloud]:
+    """Split a scene into the support plane and one layer per object standing on it.
+
+    Returns layers ``object-00``, ``object-01``, ... (role ``object``, largest first, ties broken by
+    the lexicographic order of their centroids), ``support`` (role ``support``) and, when some
+    points belong to no kept object, ``unassigned`` (role ``aux``). Attribute ``object`` is the
+    object's index, -1 outside objects. Every layer carries ``meta["support_plane"] = [a, b, c, d]``
+    (unit normal, ``n·x + d = 0``, the normal pointing to the camera, or to the objects when the
+    viewpoint is unknown) so later filters can close the unseen bottom. Degenerate scenes (fewer
+    than 3 points, collinear points, no plane holding ``min_plane_fraction`` of the points, no
+    object off the plane) come back unchanged with a warning in the report.
+
+    Notes
+    -----
+    The thesis separates objects "using Rusu's work on PCL" (section 4.1): the dominant plane is
+    found by RANSAC (``pcl::SACSegmentation`` with ``SACMODEL_PLANE``; here the seeded numpy
+    RANSAC :func:`fit_plane`, because open3d's ``segment_plane`` is not repeatable) and removed, and the rest is split by ``pcl::EuclideanClusterExtraction``
+    (Rusu, "Semantic 3D Object Maps for Everyday Manipulation in Human Living Environments",
+    PhD thesis, TU München 2009, section 6.2). Euclidean clusters are the connected components of
+    the graph linking points at most ``cluster_tolerance`` apart, which we compute with
+    ``cKDTree.query_pairs`` and ``scipy.sparse.csgraph.connected_components``; clusters outside
+    ``[min_cluster_size, max_cluster_size]`` and clusters whose median lies below the plane are
+    dropped (named in the report), as in PCL's tabletop pipeline.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from symfilter.plugin import Cloud
+    >>> table = np.c_[np.mgrid[0:2:0.05, 0:2:0.05].reshape(2, -1).T, np.zeros(1600)]
+    >>> cube = np.mgrid[0:0.3:0.05, 0:0.3:0.05, 0.05:0.35:0.05].reshape(3, -1).T
+    >>> layers = separate(Cloud(np.r_[table, cube + 0.3, cube + 1.2]), min_cluster_size=10)
+    >>> [(layer.name, len(layer)) for layer in layers]
+    [('object-00', 216), ('object-01', 216), ('support', 1600)]
+    >>> np.round(layers[0].meta["support_plane"], 6).tolist()
+    [0.0, 0.0, 1.0, 0.0]
+    """
+    points = cloud.points
+    diagonal = cloud.bbox_diagonal
+    problem = is_degenerate(points, 1e-12 * max(diagonal, 1.0))
+    if problem is not None:
+        return cloud.with_meta(report={"points": len(cloud), "warnings": [f"{problem}; nothing separated"]})
+    plane, on_plane = fit_plane(points, plane_distance, iterations, seed)
+    inliers = int(on_plane.sum())
+    if inliers < max(3, min_plane_fraction * len(cloud)):
+        warning = (f"the best plane holds {inliers} of {len(cloud)} points (< {min_plane_fraction:g}): "
+                   "no support plane, the scene is left whole")
+        return cloud.with_meta(report={"points": len(cloud), "plane": plane.tolist(), "plane_inliers": inliers,
+                                       "warnings": [warning]})
+    signed = points @ plane[:3] + plane[3]
+    if cloud.viewpoint is not None:
+        flip = cloud.viewpoint @ plane[:3] + plane[3] < 0
+    else:
+        off = signed[~on_plane]
+        flip = np.count_nonzero(off < 0) > np.count_nonzero(off > 0)
+    if flip:
+        plane, signed = -plane, -signed
+    plane = plane + 0.0  # no -0.0 in the JSON
+
+    rest = np.flatnonzero(~on_plane)
+    labels = euclidean_clusters(points[rest], cluster_tolerance)
+    count = int(labels.max()) + 1 if len(labels) else 0
+    sizes = np.bincount(labels, minlength=count)
+    sums = np.zeros((count, 3))
+    np.add.at(sums, labels, points[rest])
+    centroids = sums / np.maximum(sizes, 1)[:, None]
+    above = _medians_positive(signed[rest], labels, count)
+    small, large = sizes < min_cluster_size, sizes > max_cluster_size
+    keep = ~small & ~large & above
+    order = np.lexsort((*centroids.T[::-1], -sizes))
+    kept = [int(k) for k in order if keep[k]]
+    dropped = [{"points": int(sizes[k]), "centroid": centroids[k].tolist(),
+                "reason": "too small" if small[k] else "too large" if large[k] else "below the support plane"}
+               for k in order if not keep[k]]
+    report = {"points": len(cloud), "plane": plane.tolist(), "plane_inliers": inliers,
+              "clusters": len(kept), "sizes": [int(sizes[k]) for k in kept], "dropped": dropped}
+    if not kept:
+        report["warnings"] = ["no object stands on the support plane; nothing separated"]
+        return cloud.with_meta(report=report)
+
+    index = np.full(len(cloud), -1, dtype=np.int32)
+    rank = np.full(count, -1, dtype=np.int32)
+    rank[kept] = np.arange(len(kept), dtype=np.int32)
+    index[rest] = rank[labels]
+    tagged = cloud.with_attrs(object=index)
+    meta = _clean_meta(cloud, support_plane=plane.tolist())
+    layers = [tagged.select(index == i).replace(name=f"object-{i:02d}", role="object", meta=meta)
+              for i in range(len(kept))]
+    layers.append(tagged.select(on_plane).replace(name="support", role="support", meta=meta))
+    unassigned = (index < 0) & ~on_plane
+    if unassigned.any():
+        layers.append(tagged.select(unassigned).replace(name="unassigned", role="aux", meta=meta))
+    layers[0] = layers[0].with_meta(report=report)
+    return layers
+
+
+def _medians_positive(values: np.ndarray, labels: np.ndarray, count: int) -> np.ndarray:
+    """Whether each label's median of ``values`` is positive, without a loop over labels."""
+    order = np.lexsort((values, labels))
+    starts = np.searchsorted(labels[order], np.arange(count))
+    sizes = np.bincount(labels, minlength=count)
+    low = values[order][starts + (sizes - 1) // 2]
+    high = values[order][starts + sizes // 2]
+    return (low + high) / 2 > 0
