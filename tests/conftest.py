@@ -69,6 +69,21 @@ class Golden:
             pytest.fail(f"{path.relative_to(ROOT)} is missing: run `pytest --regen-goldens` and review git diff")
         self.compare(name, clouds, rel_tol, geometry, extra)
 
+    def check_text(self, name: str, text: str) -> None:
+        """Exact-text golden (catalogue, .mlx): tests/golden/<name>; rewritten under --regen-goldens."""
+        path = GOLDEN / name
+        if self.regen:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(text)
+        elif not path.exists():
+            pytest.fail(f"{path.relative_to(ROOT)} is missing: run `pytest --regen-goldens` and review git diff")
+        self.compare_text(name, text)
+
+    def compare_text(self, name: str, text: str) -> None:
+        path = GOLDEN / name
+        _visited.add(path)
+        assert text == path.read_text(), f"{name} differs from the golden (regenerate with --regen-goldens)"
+
     def compare(self, name: str, clouds: list[Cloud], rel_tol: float = 1e-6, geometry: bool = False,
                 extra: dict | None = None) -> None:
         """Like :meth:`check` but never writes: what the can-fail tests call."""
@@ -113,12 +128,12 @@ def shared_data() -> Path:
 
 
 def pytest_sessionfinish(session, exitstatus):
-    # Orphan goldens (no test visited them) fail the run, but only on a full, unfiltered run.
+    # Orphan goldens (no test visited them) fail a full run; partial runs (-k, paths) skip the check.
     config = session.config
-    if exitstatus != 0 or config.getoption("--regen-goldens") or config.args != [str(ROOT / "tests")] and \
-            config.args != ["tests"] and config.args:
+    whole_suite = all(Path(a).resolve() == GOLDEN.parent for a in config.args) or not config.args
+    if exitstatus != 0 or config.getoption("--regen-goldens") or not whole_suite:
         return
-    if config.option.keyword or config.option.markexpr:
+    if config.option.keyword or config.option.markexpr or config.option.lf:
         return
     orphans = sorted(p for p in GOLDEN.rglob("*") if p.is_file() and p not in _visited)
     if orphans:
