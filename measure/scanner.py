@@ -149,15 +149,20 @@ def _face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return normals / np.where(length > 0, length, 1.0)
 
 
-def _table(vertices: np.ndarray, size: float | None) -> tuple[np.ndarray, np.ndarray]:
+def _table(vertices: np.ndarray, size, eye: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     low, high = vertices.min(axis=0), vertices.max(axis=0)
     centre = (low + high) / 2
-    half = (size if size is not None else 2.0 * np.linalg.norm(high - low)) / 2
-    z = low[2]
-    corners = np.array([[-half, -half, 0.0], [half, -half, 0.0], [half, half, 0.0], [-half, half, 0.0]])
-    corners[:, :2] += centre[:2]
-    corners[:, 2] = z
-    return corners, np.array([[0, 1, 2], [0, 2, 3]])
+    if size is None:
+        size = 2.0 * float(np.linalg.norm(high - low))
+    width, depth = (float(size), float(size)) if np.isscalar(size) else (float(size[0]), float(size[1]))
+    if not (width > 0 and depth > 0):
+        raise ValueError(f"'table_size' must be > 0: {size}")
+    forward = (centre - eye)[:2]
+    forward = forward / np.linalg.norm(forward) if np.linalg.norm(forward) > 1e-12 else np.array([1.0, 0.0])
+    right = np.array([forward[1], -forward[0]])
+    corners = np.array([centre[:2] + a * width / 2 * right + b * depth / 2 * forward
+                        for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
+    return np.column_stack([corners, np.full(4, low[2])]), np.array([[0, 1, 2], [0, 2, 3]])
 
 
 def scan_scene(
@@ -171,7 +176,7 @@ def scan_scene(
     distance: float | None = None,
     extrinsic: np.ndarray | None = None,
     table: bool = False,
-    table_size: float | None = None,
+    table_size: float | tuple[float, float] | None = None,
     noise: Literal["none", "kinect", "tail10"] = "none",
     noise_scale: float = 1.0,
     tail_noise: float = 0.0,
@@ -222,7 +227,7 @@ def scan_scene(
     scene_vertices, scene_faces = vertices, faces
     labels = face_object
     if table:
-        table_vertices, table_faces = _table(vertices, table_size)
+        table_vertices, table_faces = _table(vertices, table_size, eye)
         scene_vertices = np.vstack([vertices, table_vertices])
         scene_faces = np.vstack([faces, table_faces + len(vertices)])
         labels = np.concatenate([face_object, np.full(2, -1, dtype=np.int32)])
@@ -262,7 +267,7 @@ def scan_mesh(
     distance: float | None = None,
     extrinsic: np.ndarray | None = None,
     table: bool = False,
-    table_size: float | None = None,
+    table_size: float | tuple[float, float] | None = None,
     noise: Literal["none", "kinect", "tail10"] = "none",
     noise_scale: float = 1.0,
     tail_noise: float = 0.0,
@@ -290,10 +295,12 @@ def scan_mesh(
     extrinsic : (4, 4) float or None
         World-to-camera transform (OpenCV axes); overrides azimuth, elevation and distance.
     table : bool
-        Add a support table: a horizontal square at the mesh's lowest z, centred under it. Its
-        points get ``object = -1``, the mesh's ``object = 0``.
-    table_size : float or None
-        Side of the table in model units; None: twice the bbox diagonal.
+        Add a support table: a horizontal rectangle at the mesh's lowest z, centred under its bbox
+        centre, with edges parallel and perpendicular to the camera's horizontal viewing
+        direction. Its points get ``object = -1``, the mesh's ``object = 0``.
+    table_size : float, (width, depth) or None
+        Table side, or its extent across and along the viewing direction, in model units;
+        None: a square of twice the bbox diagonal.
     noise : {"none", "kinect", "tail10"}
         ``"kinect"``: axial Gaussian noise along each ray with sigma(z) = noise_scale *
         (0.0012 + 0.0019 (z - 0.4)^2), z the camera depth, model units read as metres (see

@@ -162,3 +162,14 @@ def test_full_resolution_scan_is_fast():
     scan = scan_mesh(vertices, faces, noise="kinect")
     assert time.perf_counter() - start < 1.0
     assert len(scan) > 20000
+
+
+def test_rectangular_table_is_aligned_with_the_view():
+    scan = scan_mesh(CUBE_V, CUBE_F, table=True, table_size=(6.0, 1.6), azimuth_deg=0.0, elevation_deg=60.0,
+                     distance=5.0, **SMALL)
+    table = scan.points[scan.object == -1]
+    # azimuth 0: the view runs along x, so the table is 1.6 deep in x and 6 wide in y
+    assert table[:, 0].min() >= 0.5 - 0.8 - 1e-9 and table[:, 0].max() <= 0.5 + 0.8 + 1e-9
+    assert table[:, 1].max() - table[:, 1].min() > 1.6
+    with pytest.raises(ValueError, match="'table_size' must be > 0"):
+        scan_mesh(CUBE_V, CUBE_F, table=True, table_size=(1.0, 0.0))
