@@ -136,8 +136,7 @@ def mirror_complete(
     rays = None if viewpoint is None else _Rays(cloud.points, viewpoint, RAY_VOXELS * voxel_size, support)
     stats = _score(obj.points, normals_c, offsets_c, tree, rays, support, voxel_size, silhouette_free)
 
-    key = {"sum": stats["summed_nn_distance"], "mean": stats["mean_nn_voxels"],
-           "visibility": stats["visibility_score"]}[used_score]
+    key = stats[{"sum": "summed_nn_distance", "mean": "mean_nn_voxels", "visibility": "visibility_score"}[used_score]]
     if used_score == "visibility":
         passed = (stats["violation_fraction"] <= max_free_space) & (stats["overlap_fraction"] >= min_overlap)
     else:
