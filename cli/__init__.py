@@ -172,3 +172,6 @@ def _bind(spec, **args):
 for _spec in registry.specs():
     chain.add_command(click.Command(_spec.name, params=[to_click(p) for p in _spec.params],
                                     help=_spec.summary, callback=functools.partial(_bind, _spec)))
+
+
+from symfilter.cli import measure as _measure  # noqa: E402,F401  (registers `scan` and `eval`)

@@ -16,8 +16,21 @@ def nearest_distances(source: np.ndarray, target: np.ndarray, workers: int = 1) 
     return cKDTree(target).query(source, k=1, workers=workers)[0]
 
 
+def surface_distances(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Exact distance (n,) from each of ``points`` (n, 3) to a triangle mesh (open3d ray-casting scene)."""
+    import open3d as o3d
+
+    if len(points) == 0:
+        return np.zeros(0)
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(o3d.core.Tensor(np.asarray(vertices, np.float32)),
+                        o3d.core.Tensor(np.asarray(faces, np.uint32)))
+    return scene.compute_distance(o3d.core.Tensor(np.asarray(points, np.float32))).numpy().astype(np.float64)
+
+
 def evaluate(pred: np.ndarray, gt: np.ndarray, *, tau: float = 0.01,
-             gt_visible_mask: np.ndarray | None = None, workers: int = 1) -> dict:
+             gt_visible_mask: np.ndarray | None = None, workers: int = 1,
+             gt_mesh: tuple[np.ndarray, np.ndarray] | None = None) -> dict:
     """Compare a completed cloud with ground-truth surface samples.
 
     Parameters
@@ -33,6 +46,10 @@ def evaluate(pred: np.ndarray, gt: np.ndarray, *, tau: float = 0.01,
         enables ``unseen_recall``.
     workers : int
         cKDTree query threads. Nearest-neighbour *distances* do not depend on it.
+    gt_mesh : ((v, 3) float, (f, 3) int) or None
+        The true surface that ``gt`` was sampled from. When given, pred->GT distances are exact
+        point-to-surface distances, so precision does not depend on how densely ``gt`` samples
+        the surface (16k samples on a box are about 1 % of its diagonal apart).
 
     Returns
     -------
@@ -95,7 +112,8 @@ def evaluate(pred: np.ndarray, gt: np.ndarray, *, tau: float = 0.01,
                       recall=0.0, fscore=0.0,
                       unseen_recall=0.0 if unseen is not None and unseen.any() else None)
     else:
-        d_pred = nearest_distances(pred, gt, workers)
+        d_pred = (nearest_distances(pred, gt, workers) if gt_mesh is None
+                  else np.minimum(surface_distances(pred, *gt_mesh), nearest_distances(pred, gt, workers)))
         d_gt = nearest_distances(gt, pred, workers)
         precision = float(np.mean(d_pred <= threshold))
         recall = float(np.mean(d_gt <= threshold))

@@ -1,0 +1,118 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""`symfilter scan` (virtual depth camera) and `symfilter eval` (completion metrics)."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import click
+import numpy as np
+
+from symfilter.cli import EXIT_USAGE, main
+
+
+def _load(path: Path, what: str):
+    from symfilter.plugin.io import ScanError, load_scan
+
+    try:
+        return load_scan(path)
+    except ScanError as error:
+        click.echo(f"symfilter: error: {path}: {error}", err=True)
+        sys.exit(EXIT_USAGE)
+
+
+@main.command()
+@click.argument("mesh", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), required=True,
+              help="Scan PLY to write (camera position in its header).")
+@click.option("--azimuth", type=float, default=35.0, show_default=True, help="Camera azimuth from +x towards +y, degrees.")
+@click.option("--elevation", type=float, default=30.0, show_default=True, help="Camera elevation, degrees.")
+@click.option("--distance", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="Camera distance from the bbox centre [model units]; default: object fills the view.")
+@click.option("--extrinsic", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              help="Text file with a 4x4 world-to-camera matrix; overrides azimuth/elevation/distance.")
+@click.option("--width", type=click.IntRange(8, 8192), default=640, show_default=True)
+@click.option("--height", type=click.IntRange(8, 8192), default=480, show_default=True)
+@click.option("--focal", type=click.FloatRange(min=1), default=525.0, show_default=True, help="Focal length, pixels.")
+@click.option("--table/--no-table", default=False, show_default=True, help="Put a support table under the object.")
+@click.option("--noise", type=click.Choice(["none", "kinect", "tail10"]), default="none", show_default=True,
+              help="kinect: sigma(z) = 0.0012 + 0.0019 (z - 0.4)^2 m along the ray; tail10: the thesis's generator.")
+@click.option("--noise-scale", type=click.FloatRange(min=0), default=1.0, show_default=True, help="Multiplies the Kinect sigma.")
+@click.option("--tail-noise", type=click.FloatRange(min=0), default=0.0, show_default=True,
+              help="tail10: offset reached or exceeded with 10% chance [model units].")
+@click.option("--seed", type=click.IntRange(0, 2**32 - 1), default=0, show_default=True)
+@click.option("--target-diagonal", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="Rescale the mesh to this bbox diagonal first [model units].")
+@click.option("--gt", type=click.Path(dir_okay=False, path_type=Path),
+              help="Also write ground-truth surface samples of the (rescaled) mesh here.")
+@click.option("--gt-points", type=click.IntRange(1), default=16384, show_default=True)
+def scan(mesh, output, azimuth, elevation, distance, extrinsic, width, height, focal, table, noise,
+         noise_scale, tail_noise, seed, target_diagonal, gt, gt_points):
+    """Render a single-view depth scan of MESH with a virtual pinhole camera (default Kinect v1)."""
+    from symfilter.measure import sample_surface, scan_mesh
+    from symfilter.plugin import Cloud
+    from symfilter.plugin.io import save_ply
+
+    source = _load(mesh, "mesh")
+    if not source.is_mesh:
+        click.echo(f"symfilter: error: {mesh}: has no faces; scanning needs a triangle mesh", err=True)
+        sys.exit(EXIT_USAGE)
+    matrix = np.loadtxt(extrinsic).reshape(4, 4) if extrinsic else None
+    result = scan_mesh(source.points, source.faces, width=width, height=height, focal_px=focal,
+                       azimuth_deg=azimuth, elevation_deg=elevation, distance=distance, extrinsic=matrix,
+                       table=table, noise=noise, noise_scale=noise_scale, tail_noise=tail_noise, seed=seed,
+                       target_diagonal=target_diagonal)
+    if len(result) == 0:
+        click.echo(f"symfilter: error: {mesh}: the camera sees nothing of the mesh", err=True)
+        sys.exit(1)
+    save_ply(result.to_cloud(name=output.stem), output)
+    click.echo(f"{output}: {len(result)} points, camera at {np.round(result.camera_position, 4).tolist()}")
+    if gt:
+        save_ply(Cloud(sample_surface(result.vertices, result.faces, n=gt_points, seed=seed)), gt)
+        click.echo(f"{gt}: {gt_points} ground-truth surface points")
+
+
+@main.command("eval")
+@click.argument("pred", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.argument("gt", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option("--tau", type=click.FloatRange(0, 1, min_open=True), default=0.01, show_default=True,
+              help="F-score threshold, fraction of the GT bbox diagonal.")
+@click.option("--gt-points", type=click.IntRange(1), default=16384, show_default=True,
+              help="Samples drawn on a GT mesh (seeded).")
+@click.option("--seed", type=click.IntRange(0, 2**32 - 1), default=0, show_default=True)
+@click.option("--camera", type=(float, float, float), default=None,
+              help="Scanning camera position; default: the viewpoint stored in PRED.")
+@click.option("--json", "as_json", is_flag=True, help="Print the metrics as JSON.")
+def evaluate_command(pred, gt, tau, gt_points, seed, camera, as_json):
+    """Compare a completed cloud PRED with the true shape GT (a mesh, or points).
+
+    Reports Chamfer-L1/L2, precision, recall and F-score at TAU, in units of the GT bbox diagonal
+    and in model units; with a known camera and a GT mesh, also the recall of the unseen part.
+    """
+    from symfilter.measure import evaluate, sample_surface, visible_mask
+
+    predicted, truth = _load(pred, "prediction"), _load(gt, "ground truth")
+    mask, surface = None, None
+    if truth.is_mesh:
+        surface = (truth.points, truth.faces)
+        points = sample_surface(truth.points, truth.faces, n=gt_points, seed=seed)
+        eye = np.array(camera) if camera else predicted.viewpoint
+        if eye is not None:
+            mask = visible_mask(points, truth.points, truth.faces, eye)
+    else:
+        points = truth.points
+    metrics = evaluate(predicted.points, points, tau=tau, gt_visible_mask=mask, gt_mesh=surface)
+    if as_json:
+        click.echo(json.dumps(metrics, indent=1, sort_keys=True, default=float))
+        return
+    diag = metrics["diagonal"]
+    click.echo(f"pred {metrics['n_pred']} points vs GT {metrics['n_gt']} points (bbox diagonal {diag:.4g})")
+    click.echo(f"  F-score@{tau:g}: {metrics['fscore']:.4f}  precision {metrics['precision']:.4f}  "
+               f"recall {metrics['recall']:.4f}")
+    click.echo(f"  Chamfer-L1: {metrics['chamfer_l1_rel']:.5f} diag ({metrics['chamfer_l1']:.5g} units)  "
+               f"Chamfer-L2: {metrics['chamfer_l2_rel']:.3g} diag^2")
+    unseen = metrics.get("unseen_recall")
+    click.echo(f"  unseen recall: {unseen:.4f} ({metrics['n_unseen']} unseen GT points)" if unseen is not None
+               else "  unseen recall: n/a (needs a GT mesh and a known camera)")
