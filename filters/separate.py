@@ -121,9 +121,10 @@ def separate(
     -----
     The thesis separates objects "using Rusu's work on PCL" (section 4.1): the dominant plane is
     found by RANSAC (``pcl::SACSegmentation`` with ``SACMODEL_PLANE``; here the seeded numpy
-    RANSAC :func:`fit_plane`, because open3d's ``segment_plane`` is not repeatable) and removed, and the rest is split by ``pcl::EuclideanClusterExtraction``
-    (Rusu, "Semantic 3D Object Maps for Everyday Manipulation in Human Living Environments",
-    PhD thesis, TU München 2009, section 6.2). Euclidean clusters are the connected components of
+    RANSAC :func:`fit_plane`, because open3d's ``segment_plane`` is not repeatable) and removed,
+    and the rest is split by ``pcl::EuclideanClusterExtraction`` (Rusu, "Semantic 3D Object
+    Maps for Everyday Manipulation in Human Living Environments", PhD thesis, TU München 2009,
+    section 6.2). Euclidean clusters are the connected components of
     the graph linking points at most ``cluster_tolerance`` apart, which we compute with
     ``cKDTree.query_pairs`` and ``scipy.sparse.csgraph.connected_components``; clusters outside
     ``[min_cluster_size, max_cluster_size]`` and clusters whose median lies below the plane are

@@ -4,6 +4,7 @@
 from typing import Annotated
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from symfilter.filters.separate import euclidean_clusters, fit_plane, is_degenerate
 from symfilter.plugin import Cloud, Length, Param, register
@@ -80,8 +81,6 @@ def split_planes(
 
     gap = component_gap
     if largest_component and gap <= 0:
-        from scipy.spatial import cKDTree
-
         points = cloud.points[candidates]
         gap = 3.0 * float(np.median(cKDTree(points).query(points, k=2)[0][:, 1]))
 
