@@ -82,10 +82,12 @@ def mirror_complete(
     a true plane: the mirror of a visible face lands on the hidden side, far from every observed
     point. ``score="visibility"`` follows Thrun & Wegbreit, "Shape from symmetry", ICCV 2005, and
     Bohg et al., "Mind the gap", ICRA 2011: a mirrored point that lands in front of the observed
-    surface along its camera ray (space seen empty) counts against the plane; one behind it
-    (occluded) or off the object's silhouette is unknown and neutral. The score is the free-space
-    fraction plus the mean distance of the points that land on observed points, divided by the
-    2-voxel support radius. ``drop_occluding`` is the thesis's future-work filter for mirrors that
+    surface along its camera ray (space seen empty) counts against the plane, one behind it
+    (occluded) is unknown and neutral. With ``silhouette_free`` a point whose ray misses the
+    object counts against it too: every point of the true object projects inside the object's
+    silhouette unless another object hides it. The score is this violation fraction plus the
+    mean distance of the points that land on observed points, divided by the 2-voxel support
+    radius; it orders the candidates, ``max_free_space`` and ``min_overlap`` accept them. ``drop_occluding`` is the thesis's future-work filter for mirrors that
     would cover visible parts; ``fill_bottom`` its "map all of the object's points onto the plane
     that the object rests on".
 
@@ -117,7 +119,7 @@ def mirror_complete(
     if score == "visibility" and viewpoint is None:
         used_score = "mean"
         warnings.append("no viewpoint: score 'visibility' fell back to 'mean'")
-    if drop_occluding and viewpoint is None and score != "visibility":
+    if drop_occluding and viewpoint is None:
         warnings.append("no viewpoint: drop_occluding skipped")
 
     obj = voxelize(cloud, voxel_size=voxel_size)
@@ -129,14 +131,15 @@ def mirror_complete(
     if len(points_c) == 0:
         return _unchanged(cloud, f"{len(corners)} corners merge into {len(merged)} at voxel size "
                                  f"{voxel_size}: no pair to propose a plane", warnings)
-    offsets_c = -np.einsum("cj,cj->c", normals_c, points_c)
+    offsets_c = -np.einsum("cj,cj->c", normals_c, points_c) + 0.0
 
     support = SUPPORT_VOXELS * voxel_size
     tree = cKDTree(obj.points)
     rays = None if viewpoint is None else _Rays(cloud.points, viewpoint, RAY_VOXELS * voxel_size, support)
     stats = _score(obj.points, normals_c, offsets_c, tree, rays, support, voxel_size, silhouette_free)
 
-    key = stats[{"sum": "summed_nn_distance", "mean": "mean_nn_voxels", "visibility": "visibility_score"}[used_score]]
+    names = {"sum": "summed_nn_distance", "mean": "mean_nn_voxels", "visibility": "visibility_score"}
+    key = stats[names[used_score]]
     if used_score == "visibility":
         passed = (stats["violation_fraction"] <= max_free_space) & (stats["overlap_fraction"] >= min_overlap)
     else:
