@@ -32,8 +32,8 @@ class Length:
     def __str__(self) -> str:
         if not self.relative:
             return repr(self.value)
-        for digits in range(1, 18):  # the shortest percentage that parses back to the same fraction
-            text = f"{self.value * 100:.{digits}g}"
+        for digits in range(0, 18):  # the shortest percentage that parses back to the same fraction
+            text = f"{self.value * 100:.{digits}f}"
             if float(text) / 100.0 == self.value:
                 return text + "%"
         return f"{self.value * 100!r}%"
