@@ -60,6 +60,15 @@ def mirror_complete(
         "Add the object's footprint on meta['support_plane'] as synthesized points.")] = False,
     plane_layer: Annotated[bool, Param(
         "Also return an 'aux' mesh layer with one square per accepted plane.")] = True,
+    refine_planes: Annotated[bool, Param(
+        "Refit every candidate plane to the point pairs it maps onto each other before scoring "
+        "(corner midpoints sit off-centre where edge stripping ate one end of a face).")] = False,
+    mirror_source: Annotated[Literal["voxelized", "input"], Param(
+        "Which points accepted planes mirror into the result: the voxelized object (the thesis) "
+        "or the full-resolution input.")] = "voxelized",
+    output_voxel_factor: Annotated[float, Param(
+        "The result is re-voxelized at this multiple of voxel_size (the thesis: 2); 0 keeps every point.",
+        range=(0.0, 100.0))] = 2.0,
 ) -> Cloud | list[Cloud]:
     """Complete an object by mirroring it through the symmetry planes its corners propose.
 
@@ -76,6 +85,11 @@ def mirror_complete(
     through every candidate and score it against the voxelized points; keep accepted planes whose
     difference to an already accepted one is at least ``min_mirror_difference`` (candidates are
     visited from best score to worst); add the accepted mirrors and voxelize at twice the size.
+
+    Beyond the thesis, ``refine_planes`` refits each candidate as the bisector of the point pairs
+    it maps onto each other (a few ICP-like rounds: mirrored point, nearest observed point,
+    plane = least-squares bisector of the pairs), ``mirror_source="input"`` mirrors the
+    full-resolution points, and ``output_voxel_factor=0`` keeps them all.
 
     The thesis's "Hausdorff" score is the *sum* of nearest-neighbour distances of the mirrored
     points (reported as ``summed_nn_distance``). For an object seen from one side it cannot accept
@@ -135,8 +149,23 @@ def mirror_complete(
 
     support = SUPPORT_VOXELS * voxel_size
     tree = cKDTree(obj.points)
+    proposed = (normals_c.copy(), offsets_c.copy())
     rays = None if viewpoint is None else _Rays(cloud.points, viewpoint, RAY_VOXELS * voxel_size, support)
     stats = _score(obj.points, normals_c, offsets_c, tree, rays, support, voxel_size, silhouette_free)
+    if refine_planes:
+        # refine only plausible candidates (a scene can propose hundreds); then score them again
+        plausible = stats["overlap_fraction"] >= 0.5 * min_overlap
+        if "violation_fraction" in stats:
+            plausible &= stats["violation_fraction"] <= min(1.0, 4.0 * max_free_space + 0.1)
+        chosen = np.flatnonzero(plausible)
+        if len(chosen):
+            normals_c[chosen], offsets_c[chosen] = _refine(obj.points, normals_c[chosen], offsets_c[chosen],
+                                                           tree, support, voxel_size)
+            points_c = points_c - (np.einsum("cj,cj->c", normals_c, points_c) + offsets_c)[:, None] * normals_c
+            again = _score(obj.points, normals_c[chosen], offsets_c[chosen], tree, rays, support, voxel_size,
+                           silhouette_free)
+            for name in stats:
+                stats[name][chosen] = again[name]
 
     names = {"sum": "summed_nn_distance", "mean": "mean_nn_voxels", "visibility": "visibility_score"}
     key = stats[names[used_score]]
@@ -160,10 +189,14 @@ def mirror_complete(
                 continue
         accepted.append(int(c))
 
-    parts = [obj]
+    source = obj
+    if mirror_source == "input":
+        source = cloud.with_attrs(synthesized=cloud.attr("synthesized", 0, np.uint8),
+                                  mirror=np.full(len(cloud), -1, dtype=np.int32))
+    parts = [source]
     dropped = 0
     for index, c in enumerate(accepted):
-        mirrored = _mirror_cloud(obj, normals_c[c], offsets_c[c], index)
+        mirrored = _mirror_cloud(source, normals_c[c], offsets_c[c], index)
         if drop_occluding and rays is not None:
             free = rays.free(mirrored.points) & (tree.query(mirrored.points, workers=-1)[0] > support)
             dropped += int(free.sum())
@@ -181,12 +214,16 @@ def mirror_complete(
             warnings.append("fill_bottom: no meta['support_plane']; no footprint added")
     if not accepted:
         warnings.append(f"no candidate plane accepted ({len(points_c)} tried, score '{used_score}')")
-    result = voxelize(completed, voxel_size=2.0 * voxel_size)
+    result = completed.replace(faces=None)
+    if output_voxel_factor > 0:
+        result = voxelize(completed, voxel_size=output_voxel_factor * voxel_size)
 
     planes = [{"point": points_c[c].tolist(), "normal": normals_c[c].tolist(), "d": float(offsets_c[c]),
                "candidate": c, "score": float(key[c])} for c in accepted]
     candidates = [{"point": points_c[c].tolist(), "normal": normals_c[c].tolist(), "d": float(offsets_c[c]),
                    **{name: float(values[c]) for name, values in stats.items()},
+                   **({"proposed_normal": proposed[0][c].tolist(), "proposed_d": float(proposed[1][c])}
+                      if refine_planes else {}),
                    "accepted": c in accepted, "rejected_because": reasons[c]} for c in range(len(points_c))]
     report = {"score": used_score, "corners": len(corners), "merged_corners": len(merged),
               "candidates": candidates, "accepted": planes, "points_in": len(cloud),
@@ -300,6 +337,39 @@ def _score(points: np.ndarray, normals: np.ndarray, offsets: np.ndarray, tree: c
         for key in ("free_space_fraction", "outside_fraction", "violation_fraction", "visibility_score"):
             del out[key]
     return out
+
+
+def _refine(points: np.ndarray, normals: np.ndarray, offsets: np.ndarray, tree: cKDTree, support: float,
+            voxel: float, rounds: int = 6) -> tuple[np.ndarray, np.ndarray]:
+    """Refit each plane as the least-squares bisector of the pairs (p, nearest observed point to
+    p's mirror) it maps onto each other; a loop over candidates, each round vectorized."""
+    normals, offsets = normals.copy(), offsets.copy()
+    for c in range(len(normals)):
+        n, d = normals[c], offsets[c]
+        for _ in range(rounds):
+            mirrored = points - 2.0 * (points @ n + d)[:, None] * n
+            distance, nearest = tree.query(mirrored, workers=-1)
+            partner = points[nearest]
+            chord = points - partner
+            length = np.linalg.norm(chord, axis=1)
+            # pairs far from the plane pin its direction; pairs that map onto themselves do not
+            use = (distance <= support) & (length > 2.0 * voxel)
+            if use.sum() < 10:
+                break
+            units = chord[use] / length[use, None]
+            units *= np.sign(units @ n)[:, None]
+            new_n = units.mean(axis=0)
+            new_n /= np.linalg.norm(new_n)
+            if new_n @ n < np.cos(np.radians(10.0)):  # a jump means the pairs are not one mirror
+                break
+            midpoints = 0.5 * (points[use] + partner[use])
+            new_d = -float(np.median(midpoints @ new_n))
+            converged = abs(new_d - d) < 1e-3 * voxel and new_n @ n > 1 - 1e-9
+            n, d = new_n, new_d
+            if converged:
+                break
+        normals[c], offsets[c] = n, d
+    return normals, offsets
 
 
 def _rejection(score: str, stats: dict[str, np.ndarray], c: int, accept: float, max_free: float,
