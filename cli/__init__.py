@@ -174,4 +174,33 @@ for _spec in registry.specs():
                                     help=_spec.summary, callback=functools.partial(_bind, _spec)))
 
 
+@main.command()
+@click.argument("out_dir", metavar="OUT", type=click.Path(exists=True, file_okay=False, path_type=Path))
+def report(out_dir):
+    """Summarize the JSON reports of a `symfilter run` folder: one row per scan and object."""
+    rows = [("scan", "layer", "in", "out", "planes", "corners", "candidates", "accepted", "seconds per stage")]
+    for path in sorted(out_dir.glob("*.json")):
+        data = json.loads(path.read_text())
+        per_layer: dict[str, dict] = {}
+        for entry in data.get("filters", []):
+            for item in entry.get("explain", []):
+                info = per_layer.setdefault(item.get("layer", "?"), {})
+                if entry["filter"] == "split-planes":
+                    info["planes"] = len(item.get("planes", []))
+                if entry["filter"] == "make-corners":
+                    info["corners"] = item.get("corners", 0)
+                if entry["filter"] == "mirror-complete":
+                    info.update(candidates=len(item.get("candidates", [])), accepted=len(item.get("accepted", [])),
+                                points_out=item.get("points_out"))
+        stages = " ".join(f"{e['filter']}={e['seconds']:.3f}" for e in data.get("filters", []) if "seconds" in e)
+        for layer, info in sorted(per_layer.items()) or [("-", {})]:
+            rows.append((path.stem, layer, str(data.get("points_in", "")), str(info.get("points_out", data.get("points_out", ""))),
+                         str(info.get("planes", "-")), str(info.get("corners", "-")), str(info.get("candidates", "-")),
+                         str(info.get("accepted", "-")), stages))
+            stages = ""
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]) - 1)]
+    for row in rows:
+        click.echo("  ".join(cell.ljust(w) for cell, w in zip(row, widths)) + "  " + row[-1])
+
+
 from symfilter.cli import measure as _measure  # noqa: E402,F401  (registers `scan` and `eval`)

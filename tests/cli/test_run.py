@@ -166,3 +166,15 @@ def test_chain_command_writes_a_script_that_runs(tmp_path):
     assert _run("check", str(path)).exit_code == 0
     text = path.read_text()
     assert 'value="2%"' in text and 'value="3"' in text
+
+
+def test_report_summarizes_a_run_of_the_thesis_chain(tmp_path):
+    samples = Path(__file__).resolve().parents[2] / "samples"
+    out = tmp_path / "out"
+    result = _run("run", str(samples / "chains" / "thesis.mlx"), str(samples / "scans" / "box.ply"), "-o", str(out))
+    assert result.exit_code == 0
+    table = _run("report", str(out)).stdout.splitlines()
+    assert table[0].split()[:8] == ["scan", "layer", "in", "out", "planes", "corners", "candidates", "accepted"]
+    row = table[1].split()
+    assert row[0] == "box" and row[4] == "3" and row[7] == "3"  # 3 planes found, 3 mirrors accepted
+    assert "mirror-complete=" in table[1]
