@@ -48,14 +48,10 @@ def _current_layer(meshset) -> Any:
 
 
 def _add_layers(meshset, layers) -> None:
-    from symfilter.plugin.meshlab import SCALAR_ATTRS
+    from symfilter.plugin.meshlab import add_layer
 
     for cloud in layers:
-        meshset.add_mesh(cloud.to_meshlab(), cloud.name)
-        mesh = meshset.current_mesh()
-        for key in SCALAR_ATTRS:  # after add_mesh: adding them before makes saving segfault
-            if key in cloud.attrs:
-                mesh.add_vertex_custom_scalar_attribute(cloud.attrs[key].astype("float64"), key)
+        add_layer(meshset, cloud)
 
 
 def apply_filter(meshset, name: str, *, keep_input: bool = True, **params: Any) -> list:

@@ -16,7 +16,7 @@ from scipy.spatial import cKDTree
 
 from symfilter.plugin.cloud import Cloud, Document
 from symfilter.plugin.params import ParamError
-from symfilter.plugin.script import FilterError, layer_summary  # noqa: F401  (layer_summary re-used by api)
+from symfilter.plugin.script import FilterError
 
 #: attributes we mirror into MeshLab custom per-vertex scalars
 SCALAR_ATTRS = ("object", "synthesized", "plane", "edge")
@@ -175,13 +175,18 @@ def to_meshset(layers: list[Cloud]):
 
     meshset = pymeshlab.MeshSet()
     for cloud in layers:
-        meshset.add_mesh(cloud.to_meshlab(), cloud.name)
-        mesh = meshset.current_mesh()
-        # attributes must be added after add_mesh (adding them before makes saving segfault)
-        for key in SCALAR_ATTRS:
-            if key in cloud.attrs:
-                mesh.add_vertex_custom_scalar_attribute(cloud.attrs[key].astype(np.float64), key)
+        add_layer(meshset, cloud)
     return meshset
+
+
+def add_layer(meshset, cloud: Cloud) -> None:
+    """Append ``cloud`` to ``meshset`` as a new current mesh, attributes as custom scalars."""
+    meshset.add_mesh(cloud.to_meshlab(), cloud.name)
+    mesh = meshset.current_mesh()
+    # attributes must be added after add_mesh (adding them before makes saving segfault)
+    for key in SCALAR_ATTRS:
+        if key in cloud.attrs:
+            mesh.add_vertex_custom_scalar_attribute(cloud.attrs[key].astype(np.float64), key)
 
 
 def _read_scalar(mesh, key: str) -> np.ndarray | None:
