@@ -1,7 +1,8 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """Build the thesis's shapes and their single-view scans (seeded: identical bytes on every run).
 
-Writes ``meshes/<name>.ply`` (watertight triangle meshes, double x y z) and ``scans/<name>.ply``
+Writes ``meshes/<name>.ply`` (watertight triangle meshes, double x y z), ``scans/<name>.ply`` (single
+objects) and ``scenes/tabletop.ply`` (several objects on a table)
 (binary PLY, float x y z nx ny nz, int ``object``, header ``comment symfilter viewpoint x y z``)
 next to this file, or into the folder given as the only argument::
 
@@ -138,7 +139,7 @@ def build(out_dir: Path = HERE) -> dict[str, Path]:
     scene = [(v, f) for _, v, f in tabletop_meshes()]
     save(_mesh_cloud(scene, "tabletop"), "meshes/tabletop.ply", float32=False)
     save(_scan_cloud(scene, "tabletop", distance=TABLETOP_DISTANCE, table=True, table_size=TABLE_SIZE),
-         "scans/tabletop.ply", float32=True)
+         "scenes/tabletop.ply", float32=True)
     return written
 
 

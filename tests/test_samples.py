@@ -10,7 +10,7 @@ import pytest
 from symfilter.plugin.io import load_scan
 
 SAMPLES = Path(__file__).resolve().parents[1] / "samples"
-SCANS = ("box", "pyramid", "cylinder", "house", "box_noisy", "tabletop")
+SCANS = ("scans/box", "scans/pyramid", "scans/cylinder", "scans/house", "scans/box_noisy", "scenes/tabletop")
 MESHES = ("box", "pyramid", "cylinder", "house", "tabletop")
 
 
@@ -28,9 +28,9 @@ def regenerated(tmp_path_factory):
 
 
 def test_regenerated_samples_are_byte_identical(regenerated):
-    expected = {f"scans/{n}.ply" for n in SCANS} | {f"meshes/{n}.ply" for n in MESHES}
+    expected = {f"{n}.ply" for n in SCANS} | {f"meshes/{n}.ply" for n in MESHES}
     assert set(regenerated) == expected
-    committed = {p.relative_to(SAMPLES).as_posix() for d in ("scans", "meshes") for p in (SAMPLES / d).glob("*.ply")}
+    committed = {p.relative_to(SAMPLES).as_posix() for d in ("scans", "scenes", "meshes") for p in (SAMPLES / d).glob("*.ply")}
     assert committed == expected, "samples/ holds files make_samples.py does not write (or lacks some)"
     for relative, path in regenerated.items():
         assert path.read_bytes() == (SAMPLES / relative).read_bytes(), f"{relative} differs: rerun make_samples.py"
@@ -46,14 +46,14 @@ def test_byte_comparison_can_fail(tmp_path, monkeypatch):
 
 @pytest.mark.parametrize("name", SCANS)
 def test_scans_have_viewpoint_labels_and_size(name):
-    path = SAMPLES / "scans" / f"{name}.ply"
+    path = SAMPLES / f"{name}.ply"
     assert path.stat().st_size < 800 * 1024
     cloud = load_scan(path)
     assert cloud.viewpoint is not None and cloud.normals is not None
     labels = cloud.attrs["object"]
     objects = [labels == i for i in range(labels.max() + 1)]
     assert all(3000 <= mask.sum() <= 20000 for mask in objects)
-    assert (labels == -1).any() == (name == "tabletop")
+    assert (labels == -1).any() == (name == "scenes/tabletop")
     # normals face the camera
     assert np.all(np.einsum("ij,ij->i", cloud.normals, cloud.viewpoint - cloud.points) > 0)
 

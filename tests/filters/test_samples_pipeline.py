@@ -26,7 +26,7 @@ TOL = 1e-6
 def _stages(chain: str, scan: str) -> tuple[list[list[Cloud]], list[dict]]:
     """The layers after each step of ``chain`` on ``scan``, and the report entries."""
     steps = read_mlx(SAMPLES / "chains" / f"{chain}.mlx").steps
-    doc = Document([load_scan(SAMPLES / "scans" / f"{scan}.ply")])
+    doc = Document([load_scan(SAMPLES / f"{scan}.ply")])
     outputs, entries = [], []
     for step in steps:
         doc, (entry,) = run_chain(doc, [step])
@@ -37,7 +37,7 @@ def _stages(chain: str, scan: str) -> tuple[list[list[Cloud]], list[dict]]:
 
 @pytest.fixture(scope="module")
 def thesis_runs():
-    return {name: _stages("thesis", name) for name in OBJECTS}
+    return {name: _stages("thesis", f"scans/{name}") for name in OBJECTS}
 
 
 @pytest.mark.parametrize("name", OBJECTS)
@@ -75,14 +75,14 @@ def test_thesis_box_gets_its_three_hidden_faces(thesis_runs):
 
 
 def test_thesis_verbatim_score_rejects_every_plane_of_the_box():
-    _, entries = _stages("thesis-verbatim", "box")
+    _, entries = _stages("thesis-verbatim", "scans/box")
     explained = entries[-1]["explain"][0]
     assert explained["accepted"] == [] and len(explained["candidates"]) >= 3
     assert min(c["summed_nn_distance"] for c in explained["candidates"]) > 10 * 2.0
 
 
 def test_scene_chain_completes_each_object_separately(golden):
-    outputs, entries = _stages("scene", "tabletop")
+    outputs, entries = _stages("scene", "scenes/tabletop")
     final = outputs[-1]
     objects = [c for c in final if c.role == "object"]
     assert len(objects) == 3 and sum(c.role == "support" for c in final) == 1
@@ -94,7 +94,7 @@ def test_scene_chain_completes_each_object_separately(golden):
 
 
 def test_scene_golden_can_fail(golden):
-    outputs, _ = _stages("scene", "tabletop")
+    outputs, _ = _stages("scene", "scenes/tabletop")
     final = outputs[-1]
     with pytest.raises(AssertionError):
         golden.compare("samples/scene/tabletop", final[1:], rel_tol=TOL, geometry=True)
@@ -102,7 +102,7 @@ def test_scene_golden_can_fail(golden):
 
 @pytest.fixture(scope="module")
 def recommended_runs():
-    return {name: _stages("symfilter", name) for name in ("box", "cylinder")}
+    return {name: _stages("symfilter", f"scans/{name}") for name in ("box", "cylinder")}
 
 
 @pytest.mark.parametrize("name", ["box", "cylinder"])
