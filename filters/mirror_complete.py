@@ -33,6 +33,9 @@ def mirror_complete(
     corner_pairs: Annotated[Literal["nearest", "all"], Param(
         "Which corner pairs propose a plane: each corner with its nearest other corner "
         "(the thesis's 'two close corners'), or every pair.")] = "nearest",
+    plane_bisectors: Annotated[bool, Param(
+        "Also propose the bisector of every pair of planes in meta['planes'] (maps one face onto "
+        "the other, e.g. a pyramid's two visible faces); not in the thesis.")] = False,
     score: Annotated[Literal["visibility", "sum", "mean"], Param(
         "How a candidate is judged: 'sum' of nearest-neighbour distances (the thesis), 'mean' "
         "nearest-neighbour distance in voxels, or 'visibility' (free-space test from the viewpoint; "
@@ -142,6 +145,9 @@ def mirror_complete(
     diagonal = max(obj.bbox_diagonal, voxel_size)
     merged = _merge(corners, voxel_size)
     points_c, normals_c = _candidates(merged, corner_pairs)
+    if plane_bisectors:
+        extra_points, extra_normals = _bisectors(cloud.meta.get("planes", []), obj.points.mean(axis=0))
+        points_c, normals_c = np.r_[points_c, extra_points], np.r_[normals_c, extra_normals]
     if len(points_c) == 0:
         return _unchanged(cloud, f"{len(corners)} corners merge into {len(merged)} at voxel size "
                                  f"{voxel_size}: no pair to propose a plane", warnings)
@@ -265,6 +271,24 @@ def _candidates(corners: np.ndarray, which: str) -> tuple[np.ndarray, np.ndarray
     normals = direction / np.linalg.norm(direction, axis=1, keepdims=True)
     sign = np.sign(normals[np.arange(len(normals)), np.argmax(np.abs(normals), axis=1)])
     return 0.5 * (corners[i] + corners[j]), normals * sign[:, None] + 0.0  # + 0.0: no -0.0 in reports
+
+
+def _bisectors(planes: list[dict], centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Planes (point, unit normal) equidistant from each pair of planes n.x + d = 0: the mirror
+    that maps one onto the other; the point is the centre's projection."""
+    if len(planes) < 2:
+        return np.empty((0, 3)), np.empty((0, 3))
+    normals = np.array([p["normal"] for p in planes], dtype=np.float64)
+    offsets = np.array([p["d"] for p in planes], dtype=np.float64)
+    i, j = np.triu_indices(len(planes), k=1)
+    direction, offset = normals[i] - normals[j], offsets[i] - offsets[j]
+    length = np.linalg.norm(direction, axis=1)
+    keep = length > 1e-6  # parallel planes with the same orientation have no bisector
+    direction, offset = direction[keep] / length[keep, None], offset[keep] / length[keep]
+    sign = np.sign(direction[np.arange(len(direction)), np.argmax(np.abs(direction), axis=1)])
+    direction, offset = direction * sign[:, None], offset * sign
+    points = centre - (direction @ centre + offset)[:, None] * direction
+    return points, direction + 0.0
 
 
 def _reflect(points: np.ndarray, normals: np.ndarray, offsets: np.ndarray) -> np.ndarray:
