@@ -134,3 +134,12 @@ def test_refined_planes_are_centred_where_corner_midpoints_are_not(recommended_r
             assert max(errors) < limit
         else:
             assert max(errors) > 0.05  # the thesis's corner midpoints sit off-centre
+
+
+def test_plane_bisectors_propose_the_mirror_between_two_observed_faces():
+    outputs, entries = _stages("symfilter", "scans/pyramid")
+    candidates = entries[-1]["explain"][0]["candidates"]
+    diagonal = [c for c in candidates if abs(abs(c["normal"][0]) - abs(c["normal"][1])) < 0.02
+                and abs(c["normal"][2]) < 0.02]
+    assert diagonal, "the bisector of the +x and +y faces (x = y) should be a candidate"
+    assert any(c["accepted"] for c in diagonal)
