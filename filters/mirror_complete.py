@@ -19,6 +19,8 @@ SUPPORT_VOXELS = 2.0
 #: Angular tolerance of the free-space test: a mirrored point's ray must pass within this many
 #: voxels (at the point's range) of an observed ray to be compared with it.
 RAY_VOXELS = 1.5
+#: Object points (a fixed-stride sample) on which candidates are scored and refined.
+MAX_SCORE_POINTS = 1500
 #: Mirrored points processed per batch (candidates x points), to bound memory.
 BATCH_POINTS = 2_000_000
 
@@ -152,12 +154,17 @@ def mirror_complete(
         return _unchanged(cloud, f"{len(corners)} corners merge into {len(merged)} at voxel size "
                                  f"{voxel_size}: no pair to propose a plane", warnings)
     offsets_c = -np.einsum("cj,cj->c", normals_c, points_c) + 0.0
+    proposed_count = len(points_c)
+    unique = _distinct(normals_c, offsets_c, diagonal, min_mirror_difference)
+    points_c, normals_c, offsets_c = points_c[unique], normals_c[unique], offsets_c[unique]
 
     support = SUPPORT_VOXELS * voxel_size
     tree = cKDTree(obj.points)
     proposed = (normals_c.copy(), offsets_c.copy())
     rays = None if viewpoint is None else _Rays(cloud.points, viewpoint, RAY_VOXELS * voxel_size, support)
-    stats = _score(obj.points, normals_c, offsets_c, tree, rays, support, voxel_size, silhouette_free)
+    # scores are fractions and means: a fixed-stride sample of the object gives them to ~1 %
+    probe = obj.points[:: max(1, -(-len(obj) // MAX_SCORE_POINTS))]
+    stats = _score(probe, normals_c, offsets_c, tree, rays, support, voxel_size, silhouette_free)
     if refine_planes:
         # refine only plausible candidates (a scene can propose hundreds); then score them again
         plausible = stats["overlap_fraction"] >= 0.5 * min_overlap
@@ -165,10 +172,10 @@ def mirror_complete(
             plausible &= stats["violation_fraction"] <= min(1.0, 4.0 * max_free_space + 0.1)
         chosen = np.flatnonzero(plausible)
         if len(chosen):
-            normals_c[chosen], offsets_c[chosen] = _refine(obj.points, normals_c[chosen], offsets_c[chosen],
+            normals_c[chosen], offsets_c[chosen] = _refine(probe, normals_c[chosen], offsets_c[chosen],
                                                            tree, support, voxel_size)
             points_c = points_c - (np.einsum("cj,cj->c", normals_c, points_c) + offsets_c)[:, None] * normals_c
-            again = _score(obj.points, normals_c[chosen], offsets_c[chosen], tree, rays, support, voxel_size,
+            again = _score(probe, normals_c[chosen], offsets_c[chosen], tree, rays, support, voxel_size,
                            silhouette_free)
             for name in stats:
                 stats[name][chosen] = again[name]
@@ -186,9 +193,7 @@ def mirror_complete(
             reasons[c] = _rejection(used_score, stats, c, accept_score, max_free_space, min_overlap)
             continue
         if accepted:
-            kept = np.array(accepted)
-            cosine = normals_c[kept] @ normals_c[c]
-            difference = 1.0 - np.abs(cosine) + np.abs(offsets_c[kept] - np.sign(cosine) * offsets_c[c]) / diagonal
+            difference = _difference(normals_c[accepted], offsets_c[accepted], normals_c[c], offsets_c[c], diagonal)
             if difference.min() < min_mirror_difference:
                 twin = int(np.argmin(difference))
                 reasons[c] = f"duplicate of accepted plane {twin} (difference {difference[twin]:.3g})"
@@ -232,6 +237,7 @@ def mirror_complete(
                       if refine_planes else {}),
                    "accepted": c in accepted, "rejected_because": reasons[c]} for c in range(len(points_c))]
     report = {"score": used_score, "corners": len(corners), "merged_corners": len(merged),
+              "proposed_candidates": proposed_count,
               "candidates": candidates, "accepted": planes, "points_in": len(cloud),
               "points_voxelized": len(obj), "occluding_points_dropped": dropped,
               "footprint_points": footprint, "points_out": len(result)}
@@ -273,6 +279,23 @@ def _candidates(corners: np.ndarray, which: str) -> tuple[np.ndarray, np.ndarray
     return 0.5 * (corners[i] + corners[j]), normals * sign[:, None] + 0.0  # + 0.0: no -0.0 in reports
 
 
+def _difference(normals: np.ndarray, offsets: np.ndarray, normal: np.ndarray, offset: float,
+                diagonal: float) -> np.ndarray:
+    """The thesis's mirror difference, here 1 - |n1.n2| + |d1 - d2| / diagonal (d2 sign-aligned)."""
+    cosine = normals @ normal
+    return 1.0 - np.abs(cosine) + np.abs(offsets - np.sign(cosine) * offset) / diagonal
+
+
+def _distinct(normals: np.ndarray, offsets: np.ndarray, diagonal: float, threshold: float) -> np.ndarray:
+    """Indices of the candidates left after dropping those closer than ``threshold`` to an earlier
+    one (many corner pairs propose the same plane; each distinct plane is scored once)."""
+    keep: list[int] = []
+    for c in range(len(normals)):  # greedy over candidates; each test is vectorized over the kept
+        if not keep or _difference(normals[keep], offsets[keep], normals[c], offsets[c], diagonal).min() >= threshold:
+            keep.append(c)
+    return np.array(keep, dtype=np.int64)
+
+
 def _bisectors(planes: list[dict], centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Planes (point, unit normal) equidistant from each pair of planes n.x + d = 0: the mirror
     that maps one onto the other; the point is the centre's projection."""
@@ -311,6 +334,11 @@ class _Rays:
     def free(self, points: np.ndarray) -> np.ndarray:
         """Bool (n,): an observed ray passes within ``lateral`` of the point and every such ray
         (up to 4) saw a surface more than ``slack`` beyond it."""
+        return self.classify(points)[0]
+
+    def classify(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Bools (n,), (n,): in space seen empty (see :meth:`free`), and on the silhouette (some
+        observed ray passes within ``lateral``), from one k-nearest-ray query."""
         offsets = points - self.viewpoint
         ranges = np.linalg.norm(offsets, axis=1)
         units = offsets / np.maximum(ranges, 1e-300)[:, None]
@@ -319,14 +347,7 @@ class _Rays:
         angle, index = angle.reshape(len(points), k), index.reshape(len(points), k)
         near = angle <= self.lateral / np.maximum(ranges, 1e-300)[:, None]
         beyond = self.range[index] > ranges[:, None] + self.slack
-        return near.any(axis=1) & np.all(beyond | ~near, axis=1)
-
-    def seen(self, points: np.ndarray) -> np.ndarray:
-        """Bool (n,): some observed ray passes within ``lateral`` of the point (on the silhouette)."""
-        offsets = points - self.viewpoint
-        ranges = np.linalg.norm(offsets, axis=1)
-        angle, _ = self.tree.query(offsets / np.maximum(ranges, 1e-300)[:, None], workers=-1)
-        return angle <= self.lateral / np.maximum(ranges, 1e-300)
+        return near.any(axis=1) & np.all(beyond | ~near, axis=1), near[:, 0]
 
 
 def _score(points: np.ndarray, normals: np.ndarray, offsets: np.ndarray, tree: cKDTree,
@@ -350,8 +371,9 @@ def _score(points: np.ndarray, normals: np.ndarray, offsets: np.ndarray, tree: c
                               where=near.any(axis=1))
         out["near_mean_nn"][start:stop] = near_mean
         if rays is not None:
-            free = rays.free(mirrored).reshape(stop - start, n) & ~near
-            outside = ~rays.seen(mirrored).reshape(stop - start, n) & ~near
+            free, seen = rays.classify(mirrored)
+            free = free.reshape(stop - start, n) & ~near
+            outside = ~seen.reshape(stop - start, n) & ~near
             violation = (free | outside) if silhouette_free else free
             out["free_space_fraction"][start:stop] = free.mean(axis=1)
             out["violation_fraction"][start:stop] = violation.mean(axis=1)
@@ -372,8 +394,8 @@ def _refine(points: np.ndarray, normals: np.ndarray, offsets: np.ndarray, tree: 
         n, d = normals[c], offsets[c]
         for _ in range(rounds):
             mirrored = points - 2.0 * (points @ n + d)[:, None] * n
-            distance, nearest = tree.query(mirrored, workers=-1)
-            partner = points[nearest]
+            distance, nearest = tree.query(mirrored)  # a few thousand points: threads cost more than they save
+            partner = tree.data[nearest]
             chord = points - partner
             length = np.linalg.norm(chord, axis=1)
             # pairs far from the plane pin its direction; pairs that map onto themselves do not
