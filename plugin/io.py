@@ -146,19 +146,30 @@ def read_pcd_header(path: Path) -> dict[str, list[str]]:
 
 
 def _read_pcd(path: Path) -> Cloud:
+    import open3d as o3d
+
     header = read_pcd_header(path)
     declared = int(header.get("POINTS", ["0"])[0])
-    geometry = _open3d_read(path)
-    if not geometry.has_points():
+    # the tensor reader keeps extra fields (mOSD's ground-truth ``label``) that the legacy one drops
+    with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
+        tensor = o3d.t.io.read_point_cloud(str(path), remove_nan_points=False, remove_infinite_points=False)
+    fields = {key: tensor.point[key].numpy() for key in tensor.point}
+    if "positions" not in fields or len(fields["positions"]) == 0:
         raise ScanError(f"cannot read PCD data ({header['DATA'][0]}, {declared} points declared)")
-    cloud = Cloud.from_open3d(geometry, name=path.stem)
-    if len(cloud) != declared:
-        raise ScanError(f"PCD declares {declared} points but {len(cloud)} were read")
+    points = fields.pop("positions").astype(np.float64)
+    if len(points) != declared:
+        raise ScanError(f"PCD declares {declared} points but {len(points)} were read")
+    colors = fields.pop("colors", None)
+    if colors is not None:
+        colors = colors / 255.0 if colors.dtype.kind in "ui" else colors.astype(np.float64)
+    normals = fields.pop("normals", None)
+    attrs = {key: (values[:, 0].astype(np.int32) if values.dtype.kind in "ui" else values[:, 0].astype(np.float32))
+             for key, values in fields.items() if values.ndim == 2 and values.shape[1] == 1}
     viewpoint = header.get("VIEWPOINT")
-    if viewpoint and len(viewpoint) == 7:
-        # VIEWPOINT tx ty tz qw qx qy qz: the sensor's pose in the cloud's frame
-        cloud = cloud.replace(viewpoint=np.array([float(v) for v in viewpoint[:3]]))
-    return cloud
+    # VIEWPOINT tx ty tz qw qx qy qz: the sensor's pose in the cloud's frame
+    position = np.array([float(v) for v in viewpoint[:3]]) if viewpoint and len(viewpoint) == 7 else None
+    return Cloud(points, normals=None if normals is None else normals.astype(np.float64), colors=colors,
+                 attrs=attrs, name=path.stem, viewpoint=position)
 
 
 def _open3d_read(path: Path):
