@@ -87,7 +87,7 @@ BUILTIN_METHODS = ("input", "convex-hull", "poisson")
 
 CSV_FIELDS = ("object", "class", "view", "noise", "method", "fscore", "chamfer_l1_rel", "precision", "recall",
               "unseen_recall", "fscore_5", "fscore_10", "recall_10", "unseen_recall_10", "n_input", "n_pred",
-              "seconds", "peak_mb", "status")
+              "mirrors", "n_synthesized", "seconds", "peak_mb", "status")
 TIMING_FIELDS = ("seconds", "peak_mb")
 
 PEAK_MEMORY_NOTE = (
@@ -224,16 +224,16 @@ def _sample_result(points: np.ndarray, faces: np.ndarray | None, seed: int) -> n
     return np.vstack([sample_surface(points, faces, n=PRED_SAMPLES, seed=seed), points[~used]])
 
 
-def method_input(data, case: Case, spec) -> tuple[np.ndarray, list]:
-    return np.asarray(data["points"]), []
+def method_input(data, case: Case, spec) -> tuple[np.ndarray, dict]:
+    return np.asarray(data["points"]), {}
 
 
-def method_convex_hull(data, case: Case, spec) -> tuple[np.ndarray, list]:
+def method_convex_hull(data, case: Case, spec) -> tuple[np.ndarray, dict]:
     from scipy.spatial import ConvexHull
 
     points = np.asarray(data["points"])
     hull = ConvexHull(points)
-    return _sample_result(points[hull.vertices], _reindex(hull.simplices, hull.vertices), case.seed), []
+    return _sample_result(points[hull.vertices], _reindex(hull.simplices, hull.vertices), case.seed), {}
 
 
 def _reindex(simplices: np.ndarray, kept: np.ndarray) -> np.ndarray:
@@ -242,7 +242,7 @@ def _reindex(simplices: np.ndarray, kept: np.ndarray) -> np.ndarray:
     return lookup[simplices]
 
 
-def method_poisson(data, case: Case, spec) -> tuple[np.ndarray, list]:
+def method_poisson(data, case: Case, spec) -> tuple[np.ndarray, dict]:
     import pymeshlab
 
     ms = pymeshlab.MeshSet()
@@ -251,10 +251,10 @@ def method_poisson(data, case: Case, spec) -> tuple[np.ndarray, list]:
     # threads=1: the filter's default (2) busy-waits; two such workers on 2 cores ran 20-50x slower
     ms.generate_surface_reconstruction_screened_poisson(depth=8, preclean=True, threads=1)
     mesh = ms.current_mesh()
-    return _sample_result(np.array(mesh.vertex_matrix()), np.array(mesh.face_matrix()), case.seed), []
+    return _sample_result(np.array(mesh.vertex_matrix()), np.array(mesh.face_matrix()), case.seed), {}
 
 
-def method_chain(data, case: Case, spec) -> tuple[np.ndarray, list]:
+def method_chain(data, case: Case, spec) -> tuple[np.ndarray, dict]:
     from symfilter.plugin.batch import result_cloud
     from symfilter.plugin.cloud import Document
     from symfilter.plugin.mlx import read_mlx
@@ -265,8 +265,11 @@ def method_chain(data, case: Case, spec) -> tuple[np.ndarray, list]:
         _CHAINS[path] = read_mlx(path)
     doc, entries = run_chain(Document([_scan_cloud(data, case.object)]), list(_CHAINS[path].steps))
     result = result_cloud(doc)
-    stages = [(e["filter"], float(e["seconds"])) for e in entries]
-    return _sample_result(result.points, result.faces, case.seed), stages
+    info = {"stages": [(e["filter"], float(e["seconds"])) for e in entries],
+            "synthesized": int(result.attrs["synthesized"].sum()),
+            "mirrors": sum(len(x.get("accepted", [])) for e in entries if e["filter"] == "mirror-complete"
+                           for x in e["explain"])}
+    return _sample_result(result.points, result.faces, case.seed), info
 
 
 METHOD_KINDS = {"input": method_input, "convex-hull": method_convex_hull, "poisson": method_poisson,
@@ -298,16 +301,17 @@ def run_job(spec: tuple[str, str, str | None], case: Case, case_file: str) -> di
     status = "ok"
     start = time.perf_counter()
     try:
-        pred, stages = METHOD_KINDS[kind](data, case, spec)
+        pred, info = METHOD_KINDS[kind](data, case, spec)
     except Exception as error:  # a failing method is a result, not a crash: empty prediction
-        pred, stages = np.empty((0, 3)), []
+        pred, info = np.empty((0, 3)), {}
         status = f"error: {type(error).__name__}: {' '.join(str(error).split())[:200]}"
     seconds = time.perf_counter() - start
     peak = _rss_mb()
     row = {"object": case.object, "class": case.cls, "view": case.view, "noise": case.noise, "method": name,
            **evaluate_all(pred, data), "n_input": len(data["points"]), "n_pred": len(pred),
+           "mirrors": info.get("mirrors"), "n_synthesized": info.get("synthesized"),
            "seconds": seconds, "peak_mb": peak, "status": status}
-    return {"row": row, "stages": stages, "baseline_mb": _BASELINE_MB, "pid": os.getpid()}
+    return {"row": row, "stages": info.get("stages", []), "baseline_mb": _BASELINE_MB, "pid": os.getpid()}
 
 
 # ------------------------------------------------------------------------------------------------
@@ -510,17 +514,19 @@ def summary_tables(rows: list[dict], methods: Sequence[str]) -> dict[str, str]:
         for m in methods:
             sel = by(method=m)
             fails = sum(r["status"] != "ok" for r in sel)
-            body.append([m, str(len(sel)), str(fails)] + [_stat(sel, k, how) for k, _ in OVERALL_KEYS])
+            body.append([m, str(len(sel)), str(fails)] + [_cell(sel, k, how) for k, _ in OVERALL_KEYS])
         tables[how] = _table(["method", "runs", "failed"] + [label for _, label in OVERALL_KEYS], body)
     body = []
     for m in methods:
         for c in CLASSES:
             sel = by(method=m, **{"class": c})
             if sel:
-                body.append([m, c, str(len(sel))] + [_cell(sel, k, "median") for k, _ in CLASS_KEYS]
+                mirrored = [r for r in sel if r.get("mirrors") is not None]
+                with_mirrors = f"{sum(r['mirrors'] > 0 for r in mirrored)}" if mirrored else "-"
+                body.append([m, c, str(len(sel)), with_mirrors] + [_cell(sel, k, "median") for k, _ in CLASS_KEYS]
                             + [_cell(sel, "fscore", "mean"), _cell(sel, "fscore_10", "mean")])
-    tables["class"] = _table(["method", "class", "runs"] + [f"median {label}" for _, label in CLASS_KEYS]
-                             + ["mean F@1%", "mean F@10%"], body)
+    tables["class"] = _table(["method", "class", "runs", "runs with a mirror"]
+                             + [f"median {label}" for _, label in CLASS_KEYS] + ["mean F@1%", "mean F@10%"], body)
     body = []
     for m in methods:
         for noise in ("clean", "noisy"):
@@ -724,7 +730,8 @@ def markdown(result: dict, config: Config, command: str, info: dict[str, str], q
                   "corners = made by make-corners; candidates = symmetry planes proposed and scored by "
                   "mirror-complete; accepted = mirrors kept.", "", prism_table(result["prisms"]), ""]
     parts += ["## Files", "", "`results.csv`: one row per run (object, class, view, noise, method, F@1%, CD-L1, "
-              "P, R, unseen R at 1 %, F@5%, F@10%, R and unseen R at 10 %, points in/out, seconds, peak MB, status). "
+              "P, R, unseen R at 1 %, F@5%, F@10%, R and unseen R at 10 %, points in/out, accepted mirrors and "
+              "synthesized points for chains, seconds, peak MB, status). "
               "`fscore.png`: F-score per method.", ""]
     return "\n".join(parts)
 

@@ -61,6 +61,7 @@ def test_numbers_are_plausible(tiny):
     assert thesis["recall_10"] >= scan["recall_10"]
     assert thesis["unseen_recall_10"] > scan["unseen_recall_10"] + 0.2
     assert thesis["n_pred"] < scan["n_pred"]
+    assert thesis["mirrors"] >= 1 and thesis["n_synthesized"] > 0 and scan["mirrors"] is None
     # per-stage seconds of the chain, in order
     assert [name for name, _ in result["stages"]["thesis"][0]] == [
         "voxelize", "strip-edges", "split-planes", "make-corners", "mirror-complete"]
