@@ -19,7 +19,7 @@ What it does (everything seeded: the same command gives the same tables except s
    unseen recall, and the mesh itself (``gt_mesh``) for exact precision distances.
 4. Methods, each in its own pool of spawned worker processes: ``input``, ``convex-hull``,
    ``poisson`` (MeshLab screened Poisson through pymeshlab), the chains ``thesis-verbatim``,
-   ``thesis``, ``thesis-mesh`` and every ``--chain NAME=path.mlx``.
+   ``thesis``, ``thesis-mesh``, ``symfilter`` (the recommended chain) and every ``--chain NAME=path.mlx``.
 5. Writes ``runs.csv``, ``results.md``, ``fscore.png``, ``prisms.csv`` in ``--out``; a full run
    (not ``--quick``) also writes the committed copies ``benchmarks/results.{md,csv}`` and
    ``benchmarks/fscore.png`` (``--no-publish`` to skip, ``--publish`` to force).
@@ -82,6 +82,7 @@ DEFAULT_CHAINS = {
     "thesis-verbatim": REPO / "samples" / "chains" / "thesis-verbatim.mlx",
     "thesis": REPO / "samples" / "chains" / "thesis.mlx",
     "thesis-mesh": REPO / "samples" / "chains" / "thesis-mesh.mlx",
+    "symfilter": REPO / "samples" / "chains" / "symfilter.mlx",
 }
 BUILTIN_METHODS = ("input", "convex-hull", "poisson")
 

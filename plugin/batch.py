@@ -180,7 +180,6 @@ def run_batch(chain: Chain, paths: list[Path], out_dir: Path, *, jobs: int = 1,
             for outcome in pool.map(_work, jobs_list):
                 outcomes.append(outcome)
                 progress.done(outcome)
-    progress.close()
     return outcomes
 
 
@@ -217,9 +216,6 @@ class _Progress:
         else:
             text = f"{outcome.path}: error: {outcome.message}"
         self._emit(f"{self.bar()} {text}" if self.tty else text, True)
-
-    def close(self) -> None:
-        pass
 
 
 def summary_table(outcomes: list[ScanOutcome]) -> str:
