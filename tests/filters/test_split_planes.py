@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from symfilter.filters import split_planes, strip_edges
+from symfilter.measure.synthetic import box_faces
 from symfilter.plugin import Cloud
 
 SIZE = np.array([2.0, 1.5, 1.0])
@@ -16,15 +17,7 @@ VIEWPOINT = (6.0, 5.0, 4.0)
 
 def box_scan(spacing=0.03, noise=0.0, seed=0):
     """The +x, +y and +z faces of the box [0, SIZE], as a camera at VIEWPOINT sees them."""
-    parts = []
-    for axis in range(3):
-        a, b = [i for i in range(3) if i != axis]
-        u, v = np.meshgrid(np.arange(0, SIZE[a] + 1e-9, spacing), np.arange(0, SIZE[b] + 1e-9, spacing))
-        face = np.empty((u.size, 3))
-        face[:, a], face[:, b], face[:, axis] = u.ravel(), v.ravel(), SIZE[axis]
-        parts.append(face)
-    points = np.unique(np.round(np.concatenate(parts), 9), axis=0)
-    return points + np.random.default_rng(seed).normal(0.0, noise, points.shape)
+    return box_faces(SIZE, spacing, noise, seed)
 
 
 def stripped_box(noise=0.003, viewpoint=VIEWPOINT):
