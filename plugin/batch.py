@@ -10,7 +10,7 @@ import resource
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any, Callable, Iterable
@@ -92,7 +92,6 @@ class ScanOutcome:
     points_in: int = 0
     points_out: int = 0
     seconds: float = 0.0
-    stages: list[dict[str, Any]] = field(default_factory=list)
 
 
 def process_scan(path: Path, stem: str, chain: Chain, out_dir: Path, *, reproducible: bool = False,
@@ -129,8 +128,7 @@ def process_scan(path: Path, stem: str, chain: Chain, out_dir: Path, *, reproduc
                            seconds=time.perf_counter() - start)
     for relative, data in payload.items():  # the result PLY last: its presence marks a complete scan
         atomic_write(out_dir / relative, data)
-    stages = [{"filter": e["filter"], "seconds": e["seconds"]} for e in entries]
-    return ScanOutcome(str(path), stem, True, "ok", len(cloud), len(result), time.perf_counter() - start, stages)
+    return ScanOutcome(str(path), stem, True, "ok", len(cloud), len(result), time.perf_counter() - start)
 
 
 def _without_timings(value: Any) -> Any:

@@ -222,7 +222,3 @@ class Document:
 
     def by_role(self, *roles: str) -> list[Cloud]:
         return [c for c in self.layers if c.role in roles]
-
-    def merged(self) -> Cloud:
-        """All object and support layers as one cloud (the run's result)."""
-        return Cloud.concat(self.by_role("object", "support"), name="result", role="object", viewpoint=self.viewpoint)

@@ -9,7 +9,7 @@ from typing import Any, Callable, Protocol
 
 import numpy as np
 
-from symfilter.plugin.cloud import Cloud, Document
+from symfilter.plugin.cloud import Document
 from symfilter.plugin.params import Length
 
 

@@ -19,5 +19,5 @@ def test_every_mlx_has_a_python_twin():
 @pytest.mark.parametrize("name", sorted(BUILT))
 def test_mlx_and_python_agree(name):
     path = CHAINS / f"{name}.mlx"
-    assert path.read_text() == BUILT[name].to_mlx(), f"rerun `python samples/chains/chains.py`"
+    assert path.read_text() == BUILT[name].to_mlx(), "rerun `python samples/chains/chains.py`"
     assert read_mlx(path).steps == BUILT[name].steps

@@ -1,14 +1,13 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """Real Kinect scans from ../shared/data (skipped when absent): mOSD ground-truth labels."""
 
+from pathlib import Path
+
 import numpy as np
-import pytest
 
 from symfilter.plugin import Document, run_chain
 from symfilter.plugin.io import load_scan
 from symfilter.plugin.mlx import read_mlx
-
-from pathlib import Path
 
 CHAIN = Path(__file__).resolve().parents[2] / "samples" / "chains" / "scene-kinect.mlx"
 
