@@ -34,10 +34,14 @@ def load(path: str | os.PathLike):
 
 def _current_layer(meshset) -> Any:
     from symfilter.plugin.cloud import Cloud
+    from symfilter.plugin.io import KNOWN_EXTENSIONS
     from symfilter.plugin.meshlab import SCALAR_ATTRS, _read_scalar
 
     mesh = meshset.current_mesh()
-    cloud = Cloud.from_meshlab(mesh, name=mesh.label() or "layer")
+    label = mesh.label() or "layer"
+    # pymeshlab labels a loaded mesh by its file name; our layers are named by the stem
+    name = label.rsplit(".", 1)[0] if "." + label.rsplit(".", 1)[-1].lower() in KNOWN_EXTENSIONS else label
+    cloud = Cloud.from_meshlab(mesh, name=name)
     attrs = {}
     for key in SCALAR_ATTRS:
         values = _read_scalar(mesh, key)
