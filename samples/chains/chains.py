@@ -26,7 +26,7 @@ def thesis_stages(mirror: dict) -> list:
             _step("make-corners"), _step("mirror-complete", voxel_size=0.1, accept_score=2.0, **mirror)]
 
 
-IMPROVED = dict(score="visibility", plane_bisectors=True, refine_planes=True, mirror_source="input",
+IMPROVED = dict(score="visibility", max_free_space=0.02, plane_bisectors=True, refine_planes=True, mirror_source="input",
                 output_voxel_factor=0.0)
 
 
