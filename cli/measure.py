@@ -10,17 +10,16 @@ from pathlib import Path
 import click
 import numpy as np
 
-from symfilter.cli import EXIT_USAGE, main
+from symfilter.cli import _fail, main
 
 
-def _load(path: Path, what: str):
+def _load(path: Path):
     from symfilter.plugin.io import ScanError, load_scan
 
     try:
         return load_scan(path)
     except ScanError as error:
-        click.echo(f"symfilter: error: {path}: {error}", err=True)
-        sys.exit(EXIT_USAGE)
+        _fail(f"{path}: {error}")
 
 
 @main.command()
@@ -55,10 +54,9 @@ def scan(mesh, output, azimuth, elevation, distance, extrinsic, width, height, f
     from symfilter.plugin import Cloud
     from symfilter.plugin.io import save_ply
 
-    source = _load(mesh, "mesh")
+    source = _load(mesh)
     if not source.is_mesh:
-        click.echo(f"symfilter: error: {mesh}: has no faces; scanning needs a triangle mesh", err=True)
-        sys.exit(EXIT_USAGE)
+        _fail(f"{mesh}: has no faces; scanning needs a triangle mesh")
     matrix = np.loadtxt(extrinsic).reshape(4, 4) if extrinsic else None
     result = scan_mesh(source.points, source.faces, width=width, height=height, focal_px=focal,
                        azimuth_deg=azimuth, elevation_deg=elevation, distance=distance, extrinsic=matrix,
@@ -93,7 +91,7 @@ def evaluate_command(pred, gt, tau, gt_points, seed, camera, as_json):
     """
     from symfilter.measure import evaluate, sample_surface, visible_mask
 
-    predicted, truth = _load(pred, "prediction"), _load(gt, "ground truth")
+    predicted, truth = _load(pred), _load(gt)
     mask, surface = None, None
     if truth.is_mesh:
         surface = (truth.points, truth.faces)

@@ -165,9 +165,9 @@ def run_batch(chain: Chain, paths: list[Path], out_dir: Path, *, jobs: int = 1,
     progress = _Progress(len(paths), report)
     outcomes: list[ScanOutcome] = []
     if jobs <= 1 or len(paths) <= 1:
-        for index, (path, stem) in enumerate(zip(paths, stems)):
+        for path, stem in zip(paths, stems):
             outcome = process_scan(path, stem, chain, out_dir, **options,
-                                   progress=lambda i, step, p=path, k=index: progress.stage(k, p, i, len(chain), step))
+                                   progress=lambda i, step, p=path: progress.stage(p, i, len(chain), step))
             outcomes.append(outcome)
             progress.done(outcome)
     else:
@@ -203,7 +203,7 @@ class _Progress:
         filled = width * self.finished // max(self.total, 1)
         return f"[{'#' * filled}{'.' * (width - filled)}] {self.finished}/{self.total}"
 
-    def stage(self, index: int, path: Path, step_index: int, steps: int, step: Any) -> None:
+    def stage(self, path: Path, step_index: int, steps: int, step: Any) -> None:
         if self.tty:
             self._emit(f"{self.bar()} {path.name}: {step.name} ({step_index + 1}/{steps})", False)
 
