@@ -203,6 +203,10 @@ def separate(
     rank = np.full(count, -1, dtype=np.int32)
     rank[kept] = np.arange(len(kept), dtype=np.int32)
     index[rest] = rank[labels]
+    regained = _reattach(points, signed, on_plane, index, plane, cluster_tolerance, plane_distance)
+    on_plane &= index < 0
+    report["regained_from_plane"] = regained
+    report["sizes"] = np.bincount(index[index >= 0], minlength=len(kept)).tolist()
     tagged = cloud.with_attrs(object=index)
     meta = _clean_meta(cloud, support_plane=plane.tolist())
     layers = [tagged.select(index == i).replace(name=f"object-{i:02d}", role="object", meta=meta)
@@ -213,6 +217,46 @@ def separate(
         layers.append(tagged.select(unassigned).replace(name="unassigned", role="aux", meta=meta))
     layers[0] = layers[0].with_meta(report=report)
     return layers
+
+
+def _reattach(points: np.ndarray, signed: np.ndarray, on_plane: np.ndarray, index: np.ndarray,
+              plane: np.ndarray, tolerance: float, distance: float) -> int:
+    """Give back to an object the plane-band points that lie above the table's own noise and under
+    the object's outline (the bottom few millimetres of a box, most of a spatula lying flat);
+    ``index`` (n,) is updated in place. Returns how many points were given back."""
+    table = on_plane & (index < 0)
+    if not table.any() or not (index >= 0).any():
+        return 0
+    # the table's noise: 4 robust sigmas of its points' distances (trimmed statistics)
+    band = max(4.0 * 1.4826 * float(np.median(np.abs(signed[table]))), 0.1 * distance)
+    candidates = np.flatnonzero(table & (signed > band))
+    if not len(candidates):
+        return 0
+    helper = np.eye(3)[np.argmin(np.abs(plane[:3]))]
+    first = np.cross(plane[:3], helper)
+    first /= np.linalg.norm(first)
+    second = np.cross(plane[:3], first)
+    owners = np.flatnonzero(index >= 0)
+    sample = points[owners[:: max(1, len(owners) // 2000)]]
+    spacing = float(np.median(cKDTree(sample).query(sample, k=2)[0][:, 1])) if len(sample) > 1 else tolerance
+    cell = max(2.0 * spacing, 1e-12)  # the outline on a grid of about the objects' point spacing
+    flat = np.floor(np.c_[points @ first, points @ second] / cell).astype(np.int64)
+    low = flat.min(axis=0)
+    shape = flat.max(axis=0) - low + 1
+    keys = lambda ij: (ij[:, 0] - low[0]) * shape[1] + (ij[:, 1] - low[1])  # noqa: E731
+    owner_keys, first_owner = np.unique(keys(flat[owners]), return_index=True)
+    best = np.full(len(candidates), -1, dtype=np.int64)
+    for di in (-1, 0, 1):  # the outline, grown by one cell
+        for dj in (-1, 0, 1):
+            shifted = flat[candidates] + (di, dj)
+            inside = np.all((shifted >= low) & (shifted < low + shape), axis=1)
+            at = np.searchsorted(owner_keys, keys(shifted))
+            at = np.minimum(at, len(owner_keys) - 1)
+            hit = inside & (owner_keys[at] == keys(shifted)) & (best < 0)
+            best[hit] = owners[first_owner[at[hit]]]
+    found = best >= 0
+    index[candidates[found]] = index[best[found]]
+    return int(found.sum())
 
 
 def _medians_positive(values: np.ndarray, labels: np.ndarray, count: int) -> np.ndarray:

@@ -65,7 +65,8 @@ def test_two_boxes_on_a_table(viewpoint):
     assert (support.attrs["object"] == -1).all() and support.attrs["object"].dtype == np.int32
     report = big.meta["report"]
     assert report["clusters"] == 2 and report["sizes"] == [len(big), len(small)]
-    assert report["plane_inliers"] == len(support) and report["dropped"] == []
+    assert report["plane_inliers"] - report["regained_from_plane"] == len(support) and report["dropped"] == []
+    assert report["regained_from_plane"] > 0  # the boxes' bottom rows, inside the plane band
     assert all("report" not in c.meta for c in layers[1:])
 
 
