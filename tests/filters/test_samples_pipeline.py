@@ -102,7 +102,7 @@ def test_scene_golden_can_fail(golden):
 
 @pytest.fixture(scope="module")
 def recommended_runs():
-    return {name: _stages("symfilter", f"scans/{name}") for name in ("box", "cylinder")}
+    return {name: _stages("corners", f"scans/{name}") for name in ("box", "cylinder")}
 
 
 @pytest.mark.parametrize("name", ["box", "cylinder"])
@@ -110,7 +110,7 @@ def test_recommended_chain_matches_golden(recommended_runs, golden, name):
     final = recommended_runs[name][0][-1]
     # geometry on a 2 % voxel grid keeps the golden small; the invariants cover every point
     coarse = [voxelize(c, voxel_size=rel(0.02)) if c.role == "object" else c for c in final]
-    golden.check(f"samples/symfilter/{name}", coarse, rel_tol=TOL, geometry=True,
+    golden.check(f"samples/corners/{name}", coarse, rel_tol=TOL, geometry=True,
                  extra={"points": [len(c) for c in final]})
 
 
@@ -118,7 +118,7 @@ def test_recommended_golden_can_fail(recommended_runs, golden):
     final = recommended_runs["box"][0][-1]
     coarse = [voxelize(c, voxel_size=rel(0.02)) if c.role == "object" else c for c in final]
     with pytest.raises(AssertionError):
-        golden.compare("samples/symfilter/box", coarse, rel_tol=TOL, geometry=True,
+        golden.compare("samples/corners/box", coarse, rel_tol=TOL, geometry=True,
                        extra={"points": [len(c) + 1 for c in final]})
 
 
@@ -137,7 +137,7 @@ def test_refined_planes_are_centred_where_corner_midpoints_are_not(recommended_r
 
 
 def test_plane_bisectors_propose_the_mirror_between_two_observed_faces():
-    outputs, entries = _stages("symfilter", "scans/pyramid")
+    outputs, entries = _stages("corners", "scans/pyramid")
     candidates = entries[-1]["explain"][0]["candidates"]
     diagonal = [c for c in candidates if abs(abs(c["normal"][0]) - abs(c["normal"][1])) < 0.02
                 and abs(c["normal"][2]) < 0.02]

@@ -1,0 +1,55 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""Local surface geometry of a scan: point spacing, noise, normals and denoised points (private)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+
+@dataclass(frozen=True)
+class Surface:
+    """Per-point local plane fits of a scan, and the scale they reveal.
+
+    Attributes
+    ----------
+    points : (n, 3) float — the observed points
+    normals : (n, 3) float — unit normals of the k-neighbourhood plane fits, facing the viewpoint
+    smooth : (n, 3) float — each point projected onto its neighbourhood's plane (denoised)
+    spacing : float — median distance to the nearest other point
+    noise : float — median RMS distance of a neighbourhood to its plane
+    tree : cKDTree on ``points``
+    """
+
+    points: np.ndarray
+    normals: np.ndarray
+    smooth: np.ndarray
+    spacing: float
+    noise: float
+    tree: cKDTree
+
+
+def fit_surface(points: np.ndarray, viewpoint: np.ndarray, neighbours: int = 16) -> Surface:
+    """Fit a plane to every point's ``neighbours`` nearest points (PCA, as PCL's NormalEstimation).
+
+    Normals face ``viewpoint``; ``smooth`` is the point projected onto its neighbourhood's plane,
+    a one-step moving-least-squares denoising (Alexa et al. 2003 at degree 1).
+    """
+    tree = cKDTree(points)
+    k = int(min(neighbours, len(points)))
+    distances, index = tree.query(points, k=k)
+    spacing = float(np.median(distances[:, 1])) if k > 1 else 0.0
+    around = points[index]  # (n, k, 3)
+    centres = around.mean(axis=1)
+    centred = around - centres[:, None]
+    covariance = np.einsum("nki,nkj->nij", centred, centred) / k
+    eigenvalues, eigenvectors = np.linalg.eigh(covariance)
+    normals = eigenvectors[:, :, 0]
+    flip = np.einsum("ij,ij->i", normals, viewpoint - points) < 0
+    normals[flip] *= -1.0
+    offset = np.einsum("ij,ij->i", points - centres, normals)
+    smooth = points - offset[:, None] * normals
+    noise = float(np.median(np.sqrt(np.maximum(eigenvalues[:, 0], 0.0))))
+    return Surface(points, normals, smooth, spacing, noise, tree)

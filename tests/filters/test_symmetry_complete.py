@@ -1,0 +1,150 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""symmetry-complete: virtual Kinect scans of known shapes at real scale, goldens on the samples."""
+
+import doctest
+import importlib
+
+import numpy as np
+import pytest
+
+from symfilter.filters import symmetry_complete, voxelize
+from symfilter.measure import evaluate, sample_surface, scan_mesh, visible_mask
+from symfilter.plugin import Cloud, rel
+from symfilter.plugin.io import load_scan
+
+module = importlib.import_module("symfilter.filters.symmetry_complete")
+TOL = 1e-6
+
+
+def box_mesh(size=(0.2, 0.1, 0.3)) -> tuple[np.ndarray, np.ndarray]:
+    v = np.array([[x, y, z] for x in (0, size[0]) for y in (0, size[1]) for z in (0, size[2])], float)
+    f = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                  [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    return v, f
+
+
+def cylinder_mesh(radius=0.04, height=0.12, sides=64) -> tuple[np.ndarray, np.ndarray]:
+    angle = 2 * np.pi * np.arange(sides) / sides
+    ring = radius * np.c_[np.cos(angle), np.sin(angle)]
+    v = np.vstack([np.c_[ring, np.zeros(sides)], np.c_[ring, np.full(sides, height)], [[0, 0, 0], [0, 0, height]]])
+    i, j = np.arange(sides), (np.arange(sides) + 1) % sides
+    f = np.vstack([np.c_[np.full(sides, 2 * sides), j, i], np.c_[np.full(sides, 2 * sides + 1), sides + i, sides + j],
+                   np.c_[i, j, sides + j], np.c_[i, sides + j, sides + i]])
+    return v, f
+
+
+def l_block_mesh() -> tuple[np.ndarray, np.ndarray]:
+    """Two boxes of different sizes glued into an asymmetric L (no mirror, no rotation)."""
+    a, fa = box_mesh((0.2, 0.08, 0.06))
+    b, fb = box_mesh((0.05, 0.16, 0.17))
+    return np.vstack([a, b + [0.15, 0.0, 0.0]]), np.vstack([fa, fb + len(a)])
+
+
+def scan_and_score(mesh, noise="none", azimuth=30.0, elevation=35.0, **params):
+    v, f = mesh
+    scan = scan_mesh(v, f, distance=0.9, azimuth_deg=azimuth, elevation_deg=elevation, noise=noise, seed=3)
+    done = symmetry_complete(Cloud(scan.points, viewpoint=scan.camera_position), plane_layer=False, **params)
+    gt = sample_surface(v, f, 8192, seed=1)
+    visible = visible_mask(gt, v, f, scan.camera_position)
+    before = evaluate(scan.points, gt, tau=0.01, gt_visible_mask=visible, gt_mesh=(v, f))
+    after = evaluate(done.points, gt, tau=0.01, gt_visible_mask=visible, gt_mesh=(v, f))
+    return scan, done, before, after
+
+
+def test_box_at_kinect_scale_is_completed_by_three_planes():
+    scan, done, before, after = scan_and_score(box_mesh())
+    assert len(done.meta["symmetry_planes"]) == 3
+    assert after["fscore"] > before["fscore"] + 0.2 and after["precision"] > 0.95
+    assert after["unseen_recall"] > 0.8
+    observed = done.attrs["synthesized"] == 0
+    np.testing.assert_array_equal(done.points[observed], scan.points)  # observed points untouched
+
+
+def test_noisy_box_still_gains():
+    _, done, before, after = scan_and_score(box_mesh(), noise="kinect")
+    assert after["fscore"] > before["fscore"] + 0.1
+
+
+def test_cylinder_is_completed_by_its_rotation_axis():
+    _, done, before, after = scan_and_score(cylinder_mesh())
+    axis = np.array(done.meta["rotation_axis"]["direction"])
+    assert abs(axis[2]) > 0.999  # the cylinder's axis is z
+    assert after["fscore"] > before["fscore"] + 0.2 and after["precision"] > 0.9
+
+
+def test_asymmetric_block_is_refused():
+    _, done, before, after = scan_and_score(l_block_mesh(), azimuth=210.0)
+    assert done.meta["symmetry_planes"] == [] and "rotation_axis" not in done.meta
+    assert len(done) == len(done.points[done.attrs["synthesized"] == 0])
+    assert "no symmetry accepted" in done.meta["report"]["warnings"][-1]
+
+
+def test_output_stays_lean():
+    scan, done, _, _ = scan_and_score(cylinder_mesh())
+    assert len(done) <= 3 * len(scan.points)
+    assert done.meta["report"]["points_merged"] > 0
+
+
+def test_scale_free_same_planes_at_ten_times_the_size():
+    v, f = box_mesh()
+    small = scan_mesh(v, f, distance=0.9, azimuth_deg=30, elevation_deg=35)
+    big = scan_mesh(v * 10, f, distance=9.0, azimuth_deg=30, elevation_deg=35)
+    planes = [symmetry_complete(Cloud(s.points, viewpoint=s.camera_position), plane_layer=False)
+              .meta["symmetry_planes"] for s in (small, big)]
+    assert len(planes[0]) == len(planes[1]) == 3
+    for a, b in zip(planes[0], planes[1]):
+        assert np.allclose(a["normal"], b["normal"], atol=1e-6) and a["d"] * 10 == pytest.approx(b["d"], rel=1e-6)
+
+
+def test_support_plane_closes_the_bottom():
+    v, f = box_mesh()
+    scan = scan_mesh(v, f, distance=0.9, azimuth_deg=30, elevation_deg=35)
+    cloud = Cloud(scan.points, viewpoint=scan.camera_position, meta={"support_plane": [0, 0, 1, 0]})
+    done = symmetry_complete(cloud, plane_layer=False)
+    footprint = done.points[done.attrs["mirror"] == -2]
+    assert done.meta["report"]["footprint_points"] == len(footprint)
+    assert np.all(np.abs(footprint[:, 2]) < 1e-9)
+
+
+def test_deterministic():
+    v, f = box_mesh()
+    scan = scan_mesh(v, f, distance=0.9, azimuth_deg=30, elevation_deg=35, noise="kinect", seed=5)
+    runs = [symmetry_complete(Cloud(scan.points, viewpoint=scan.camera_position), plane_layer=False) for _ in range(2)]
+    np.testing.assert_array_equal(runs[0].points, runs[1].points)
+
+
+@pytest.mark.parametrize("points", [np.zeros((0, 3)), np.zeros((5, 3)), np.zeros((100, 3))])
+def test_degenerate_input_is_returned_with_a_reason(points):
+    done = symmetry_complete(Cloud(points, viewpoint=np.ones(3)), plane_layer=False)
+    assert len(done) == len(points) and done.meta["report"]["warnings"]
+
+
+def test_docstring_example():
+    assert doctest.testmod(module).failed == 0
+
+
+@pytest.fixture(scope="module")
+def sample_runs():
+    runs = {}
+    for name in ("box", "cylinder"):
+        scan = load_scan(f"samples/scans/{name}.ply")
+        runs[name] = symmetry_complete(scan)
+    return runs
+
+
+@pytest.mark.parametrize("name", ["box", "cylinder"])
+def test_samples_match_golden(sample_runs, golden, name):
+    result = sample_runs[name]
+    layers = result if isinstance(result, list) else [result]
+    coarse = [voxelize(c, voxel_size=rel(0.02)) if c.role == "object" else c for c in layers]
+    golden.check(f"symmetry-complete/{name}", coarse, rel_tol=TOL, geometry=True,
+                 extra={"points": [len(c) for c in layers]})
+
+
+def test_samples_golden_can_fail(sample_runs, golden):
+    layers = sample_runs["box"] if isinstance(sample_runs["box"], list) else [sample_runs["box"]]
+    coarse = [voxelize(c, voxel_size=rel(0.02)) if c.role == "object" else c for c in layers]
+    moved = [c.replace(points=c.points + [0.01, 0.0, 0.0]) for c in coarse]
+    with pytest.raises(AssertionError):
+        golden.compare("symmetry-complete/box", moved, rel_tol=TOL, geometry=True,
+                       extra={"points": [len(c) for c in layers]})
