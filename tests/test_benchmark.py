@@ -1,99 +1,119 @@
 # SPDX-License-Identifier: BSD-3-Clause
-"""benchmarks/run.py: a tiny configuration run in this process (1 object, 1 view, clean, 2 methods)."""
+"""The benchmark package: a tiny in-process run on two sample meshes (one per half), one view, clean."""
 
 from __future__ import annotations
 
 import csv
-import math
-import runpy
+import importlib
+import json
+import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-RUN = ROOT / "benchmarks" / "run.py"
+if str(ROOT) not in sys.path:  # dash installs an unrelated top-level ``benchmarks`` package
+    sys.path.insert(0, str(ROOT))
+cases = importlib.import_module("benchmarks.cases")
+methods = importlib.import_module("benchmarks.methods")
+report = importlib.import_module("benchmarks.report")
+runner = importlib.import_module("benchmarks.runner")
+
+METHODS = ["input", "bohg-grid", "symfilter"]
+
+
+def _config(out: Path) -> "runner.Config":
+    return runner.Config(objects=["box", "house"], views=(0,), conditions=("clean",), methods=METHODS, jobs=0,
+                         out=out, shared=None)
 
 
 @pytest.fixture(scope="module")
-def bench():
-    return runpy.run_path(str(RUN))
+def tiny(tmp_path_factory):
+    return runner.run_benchmark(_config(tmp_path_factory.mktemp("bench")), log=lambda _: None)
 
 
-@pytest.fixture(scope="module")
-def tiny(bench, tmp_path_factory):
-    out = tmp_path_factory.mktemp("bench")
-    config = bench["Config"](objects=["box"], views=[(35.0, 30.0)], noises=["clean"], methods=["input", "thesis"],
-                             prism_sides=(4, 8), jobs=0, out=out, shared=None)
-    result = bench["run_benchmark"](config, log=lambda _: None)
-    return bench, config, result
+def test_the_package_is_ours():
+    assert Path(runner.__file__).parent == ROOT / "benchmarks"
 
 
-def _rows(result):
-    return {r["method"]: r for r in result["rows"]}
+def test_split_has_no_object_in_both_halves():
+    tuning = {n for halves in cases.SPLIT.values() for n in halves["tuning"]}
+    reporting = {n for halves in cases.SPLIT.values() for n in halves["reporting"]}
+    assert not tuning & reporting
+    names = cases.object_names("both")
+    assert len(names) == len(set(names)) == 33
+    assert set(cases.SPLIT) == set(cases.CLASSES)
+    assert all(set(halves) == {"tuning", "reporting"} for halves in cases.SPLIT.values())
+    assert cases.split_of("house") == ("box", "reporting") and cases.split_of("box") == ("box", "tuning")
 
 
-def test_rows_are_the_expected_ones(tiny):
-    _, _, result = tiny
-    rows = result["rows"]
-    assert [(r["object"], r["class"], r["view"], r["noise"], r["method"]) for r in rows] == [
-        ("box", "planar", "az035_el30", "clean", "input"), ("box", "planar", "az035_el30", "clean", "thesis")]
+def test_rows_and_statuses(tiny):
+    rows = tiny.rows
+    assert [(r["method"], r["object"], r["half"], r["view"], r["condition"], r["table"]) for r in rows] == [
+        (m, o, h, 0, "clean", False) for m in METHODS for o, h in (("house", "reporting"), ("box", "tuning"))]
     assert all(r["status"] == "ok" for r in rows)
     for r in rows:
-        for key in ("fscore", "precision", "recall", "unseen_recall", "fscore_5", "fscore_10", "recall_10",
-                    "unseen_recall_10"):
-            assert 0.0 <= r[key] <= 1.0, (r["method"], key, r[key])
-        assert 0.0 < r["chamfer_l1_rel"] < 0.2
-        assert r["seconds"] >= 0.0 and r["peak_mb"] > 50.0
+        assert 0.0 <= r["fscore"] <= 1.0 and 0.0 <= r["precision"] <= 1.0 and 0.0 < r["chamfer_l1_rel"] < 0.5
+        assert r["n_input"] == r["n_scan"] > 1000 and r["seconds"] >= 0.0 and r["peak_mb"] > 50.0
+    by = {(r["method"], r["object"]): r for r in rows}
+    for obj in ("box", "house"):
+        scan = by[("input", obj)]
+        assert scan["precision"] > 0.99 and scan["unseen_recall"] < 0.1 and scan["ratio"] == 1.0
+        assert scan["mirrors"] is None and not scan["stages"]
+        assert by[("bohg-grid", obj)]["ratio"] > 1.0
+        chain = by[("symfilter", obj)]
+        assert chain["mirrors"] is not None and chain["synthesized"] is not None
+        assert [name for name, _ in chain["stages"]] and all(s >= 0 for _, s in chain["stages"])
 
 
-def test_numbers_are_plausible(tiny):
-    _, _, result = tiny
-    rows = _rows(result)
-    scan, thesis = rows["input"], rows["thesis"]
-    # the scan lies on the surface but covers only the faces the camera sees
-    assert scan["precision"] > 0.95
-    assert scan["recall"] < 0.7
-    assert scan["unseen_recall"] < 0.1
-    assert scan["n_pred"] == scan["n_input"] > 10000
-    # the thesis mirrors the seen faces onto the unseen side. Its cloud is re-voxelized at 0.2 units
-    # (8 % of the diagonal) and its planes sit ~0.1 off the box's mid-planes, so the gain shows at
-    # tau = 10 %, not at 1 % (where its ~300 points cannot reach the recall of the 20k-point scan)
-    assert thesis["recall_10"] >= scan["recall_10"]
-    assert thesis["unseen_recall_10"] > scan["unseen_recall_10"] + 0.2
-    assert thesis["n_pred"] < scan["n_pred"]
-    assert thesis["mirrors"] >= 1 and thesis["n_synthesized"] > 0 and scan["mirrors"] is None
-    # per-stage seconds of the chain, in order
-    assert [name for name, _ in result["stages"]["thesis"][0]] == [
-        "voxelize", "strip-edges", "split-planes", "make-corners", "mirror-complete"]
+def test_cases_are_in_the_camera_frame(tiny, tmp_path):
+    (box,) = [o for o in tiny.objects if o.name == "box"]
+    floating, standing = cases.make_cases([box], views=(0, 1), conditions=("clean",))
+    assert not floating.table and standing.table
+    intrinsic = methods.kinect_intrinsic()
+    for case in (floating, standing):
+        facts = cases.prepare_case(case, str(tmp_path))
+        with np.load(facts["file"]) as data:
+            points, labels, pixels = data["points"], data["labels"], data["pixels"]
+            assert np.all(points[:, 2] > 0) and np.all(data["vertices"][:, 2] > 0) and np.all(data["gt"][:, 2] > 0)
+            projected = points @ intrinsic.T
+            assert np.array_equal(np.floor(projected[:, :2] / projected[:, 2:]).astype(int), pixels)
+            assert set(np.unique(labels)) == ({-1, 0} if case.table else {0})
+            assert facts["n_input"] == int((labels == 0).sum()) and facts["n_scan"] == len(points)
+            assert 0.2 < data["visible"].mean() < 0.8
 
 
-def test_prisms(tiny):
-    _, _, result = tiny
-    prisms = {p["sides"]: p for p in result["prisms"]}
-    assert sorted(prisms) == [4, 8]
-    assert prisms[4]["planes"] == 3  # a box seen from above a corner: top and two sides
-    assert prisms[4]["accepted"] >= 1 and prisms[4]["corners"] == 12
-    assert all(p["candidates"] >= p["accepted"] for p in prisms.values())
+def test_a_failing_method_is_a_result(tiny):
+    case = cases.make_cases(tiny.objects[:1], views=(0,), conditions=("clean",))[0]
+    facts = cases.prepare_case(case, str(tiny.config.out / "cases"))
+    row = runner.run_job(methods.Method("broken", "chain", ("/nonexistent.mlx",) * 2), case, facts)
+    assert row["status"].startswith("error: ") and row["fscore"] == 0.0 and row["n_pred"] == 0
+    with pytest.raises(ValueError, match="NAME=path.mlx"):
+        methods.chain_method("no-equals-sign")
 
 
-def test_outputs(tiny, tmp_path):
-    bench, config, result = tiny
-    summary = bench["write_outputs"](result, config, "python benchmarks/run.py (test)", quick=True, publish=False,
-                                     log=lambda _: None)
-    text = summary.read_text()
-    for heading in ("Overall, median per method", "Overall, mean per method", "Per method and class",
-                    "Per-stage seconds of the thesis chain", "Time vs planes", "thesis vs input"):
-        assert heading in text
-    assert "**planar**: box" in text and "Peak MB" in text
-    with open(Path(config.out) / "runs.csv", newline="") as stream:
+def test_report_tables(tiny, tmp_path):
+    result = runner.Result(**{**tiny.__dict__, "config": _config(tmp_path)})
+    text = report.write_outputs(result, "python -m benchmarks (test)", publish=False, log=lambda _: None).read_text()
+    reporting, tuning = text.index("## Reporting half — the numbers we claim"), text.index(
+        "## Tuning half — used to choose parameters; not a claim")
+    assert reporting < tuning
+    for line in ("| method | condition | runs | failed | F@1% | CD-L1 | P@1% | unseen R@1% | out/in median | "
+                 "out/in max | seconds | peak MB |", "| input | clean | 1 | 0 |",
+                 "| method | class | condition | runs | F@1% | CD-L1 | P@1% | unseen R@1% | runs with ≥1 mirror |",
+                 "| method | class | cases | improve F@1% | median ΔF@1% |", "| stage | runs | median s |",
+                 "* command: `python -m benchmarks (test)`", "Median seconds per run on the"):
+        assert line in text, line
+    assert text.count("| bohg-grid | box | clean | 1 |") == 2
+    with open(tmp_path / "runs.csv", newline="") as stream:
         table = list(csv.DictReader(stream))
-    assert [r["method"] for r in table] == ["input", "thesis"]
-    assert math.isclose(float(table[0]["precision"]), _rows(result)["input"]["precision"], rel_tol=1e-5)
-    assert (Path(config.out) / "fscore.png").stat().st_size > 1000
+    assert [r["case"] for r in table] == [r["case"] for r in tiny.rows]
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["halves"]["reporting"]["input"]["clean"]["box"]["runs"] == 1
+    assert summary["halves"]["tuning"]["bohg-grid"]["vs_input"]["all"]["cases"] == 1
 
 
-def test_deterministic(tiny):
-    bench, config, result = tiny
-    again = bench["run_benchmark"](bench["Config"](**{**config.__dict__, "prism_sides": ()}), log=lambda _: None)
-    strip = lambda rows: [{k: v for k, v in r.items() if k not in ("seconds", "peak_mb")} for r in rows]  # noqa: E731
-    assert strip(again["rows"]) == strip(result["rows"])
+def test_deterministic(tiny, tmp_path):
+    again = runner.run_benchmark(_config(tmp_path), log=lambda _: None)
+    assert runner.strip_timings(again.rows) == runner.strip_timings(tiny.rows)
