@@ -157,7 +157,7 @@ def offset_grid(points: np.ndarray, directions: np.ndarray, steps: int) -> tuple
 def refine_plane(judge: Judge, probe: np.ndarray, probe_normals: np.ndarray, normal: np.ndarray, offset: float,
                  tolerance: float, violation_weight: float, rounds: int = 16) -> tuple[np.ndarray, float]:
     """Compass search over (tilt, tilt, offset) maximizing the plane's score; steps halve when stuck."""
-    angle, shift = np.radians(3.0), 1.5 * tolerance
+    angle, shift = np.radians(2.0), tolerance
     moves = np.array([[0, 0, 0], [1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=float)
     for _ in range(rounds):
         helper = np.eye(3)[np.argmin(np.abs(normal))]
@@ -170,13 +170,19 @@ def refine_plane(judge: Judge, probe: np.ndarray, probe_normals: np.ndarray, nor
         offsets = -(normals @ centre) + shift * moves[:, 2]
         scores = plane_evidence(judge, probe, probe_normals, normals, offsets).score(violation_weight)
         best = int(np.argmax(scores))
-        if scores[best] <= scores[0] + 1e-12:
+        if scores[best] <= scores[0] + 1.0 / len(probe):  # move only for at least one point's worth
             angle, shift = angle / 2.0, shift / 2.0
-            if angle < np.radians(0.2):
+            if angle < np.radians(0.3):
                 break
         else:
             normal, offset = normals[best], float(offsets[best])
-    return normal, float(offset)
+    # the score is flat where silhouettes pin nothing: take the middle of its best stretch of offsets
+    shifts = offset + tolerance * np.linspace(-2.0, 2.0, 33)
+    scores = plane_evidence(judge, probe, probe_normals, np.repeat(normal[None], len(shifts), axis=0),
+                            shifts).score(violation_weight)
+    best = np.flatnonzero(scores >= scores.max() - 1e-12)
+    run = best[(best >= best[0]) & (np.cumsum(np.r_[0, np.diff(best) > 1]) == 0)]  # the first contiguous stretch
+    return normal, float(shifts[run].mean())
 
 
 # ----------------------------------------------------------------------------------------------
@@ -307,7 +313,7 @@ def _rotate(points: np.ndarray, direction: np.ndarray, point: np.ndarray, angle:
 
 def refine_rotation_axis(points: np.ndarray, normals: np.ndarray, tree, observed_normals: np.ndarray,
                          direction: np.ndarray, point: np.ndarray, reach: float, angles_deg=(-60.0, -30.0, 30.0, 60.0),
-                         iterations: int = 6) -> tuple[np.ndarray, np.ndarray]:
+                         iterations: int = 4) -> tuple[np.ndarray, np.ndarray]:
     """Refine an axis so that the scan turned about it lands on itself (point-to-plane Gauss-Newton).
 
     Turning the observed surface by a few angles about the true axis maps it onto itself where the

@@ -87,7 +87,8 @@ class DepthView:
         SURFACE: within ``tolerance`` of the observed depth band; HIDDEN: behind it (unknown
         space); FREE: in front of it (seen empty); OUTSIDE: off the observed silhouette (seen
         empty for an isolated object). Agreement is True for SURFACE points whose normal is within
-        ``max_angle_deg`` of the observed one (without normals: every SURFACE point). The soft
+        ``max_angle_deg`` of the observed one (without normals: every SURFACE point); a point near
+        the surface whose normal faces away from the camera is HIDDEN. The soft
         violation grows from 0 to 1 over one ``tolerance`` in front of the surface, and over
         ``outside_pixels`` off the silhouette, so that scores vary smoothly with a hypothesis.
         """
@@ -112,6 +113,10 @@ class DepthView:
         violation[~inside & ~ahead] = 1.0
         agree = on
         if normals is not None:
-            agree = on & (np.einsum("ij,ij->i", normals, self.normals.reshape(-1, 3)[flat])
-                          >= np.cos(np.radians(max_angle_deg)))
+            # a surface facing away from the camera cannot have been seen, wherever it lies
+            # (the inside of a cup's near wall, just behind its outside): unknown, not a mismatch
+            back = on & (np.einsum("ij,ij->i", normals, local @ self.basis) > 0)
+            kind[back] = HIDDEN
+            agree = on & ~back & (np.einsum("ij,ij->i", normals, self.normals.reshape(-1, 3)[flat])
+                                  >= np.cos(np.radians(max_angle_deg)))
         return kind, agree, violation

@@ -21,9 +21,9 @@ from symfilter.plugin import Cloud, Param, register
 #: Points judged at most (a fixed-stride subset of larger scans).
 WORK_POINTS = 20000
 #: Probe sizes: points on which planes are searched (coarse), refined, and judged (fine).
-COARSE_PROBE, REFINE_PROBE, FINE_PROBE = 160, 400, 1024
+COARSE_PROBE, REFINE_PROBE, FINE_PROBE = 128, 300, 1024
 #: Points turned about a candidate axis to refine it.
-AXIS_PROBE = 800
+AXIS_PROBE = 500
 #: Offsets tried per candidate normal, across the object.
 OFFSETS = 16
 #: A violation costs this many supports in a plane's score.
@@ -152,7 +152,8 @@ def symmetry_complete(
             judge, surface, additions, max_axis_residual=max_axis_residual, min_rings=min_rings,
             max_axis_violation=max_axis_violation, min_gain=min_gain)
     if rotation_axis is None:
-        candidates = _directions(surface.normals, surface.smooth, support_plane, directions)
+        probe = np.arange(0, len(points), max(1, len(points) // FINE_PROBE))
+        candidates = _directions(surface.normals[probe], surface.smooth[probe], support_plane, directions)
     else:  # a body of revolution's only other mirror: across its axis (the unseen bottom of a can)
         candidates = rotation_axis[0][None]
     accepted, report["planes"], report["candidates"] = _planes(
@@ -225,9 +226,11 @@ def _rotation(judge: Judge, surface, additions: _Additions, *, max_axis_residual
     axes = []
     fit = fit_rotation_axis(surface.smooth, surface.normals)
     if fit is not None:
-        probe = np.arange(0, len(surface.smooth), max(1, len(surface.smooth) // AXIS_PROBE))
-        direction, point = refine_rotation_axis(surface.smooth[probe], surface.normals[probe], surface.tree,
-                                                surface.normals, fit[0], fit[1], 3.0 * additions.spacing)
+        direction, point, residual = fit
+        if residual <= max_axis_residual:  # only a plausible axis is worth refining
+            probe = np.arange(0, len(surface.smooth), max(1, len(surface.smooth) // AXIS_PROBE))
+            direction, point = refine_rotation_axis(surface.smooth[probe], surface.normals[probe], surface.tree,
+                                                    surface.normals, direction, point, 3.0 * additions.spacing)
         axes.append(("fit", direction, point))
     if judge.support_plane is not None:
         up = judge.support_plane[:3]
@@ -301,7 +304,7 @@ def _planes(judge: Judge, surface, additions: _Additions, candidates: np.ndarray
     diagonal = float(np.linalg.norm(smooth.max(axis=0) - smooth.min(axis=0)))
     seeds: list[int] = []
     for c in order:  # the best few distinct planes
-        if len(seeds) >= max_planes + 2:
+        if len(seeds) >= max_planes + 1:
             break
         if all(_difference(plane_normals[c], plane_offsets[c], plane_normals[s], plane_offsets[s], diagonal) > 0.05
                for s in seeds):
