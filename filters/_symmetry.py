@@ -102,22 +102,25 @@ def fibonacci_hemisphere(count: int) -> np.ndarray:
     return np.c_[r * np.cos(azimuth), r * np.sin(azimuth), z]
 
 
-def dominant_normals(normals: np.ndarray, max_count: int = 6, min_share: float = 0.04) -> np.ndarray:
-    """(k, 3) directions many normals share (the faces of a box): peaks of an axis histogram."""
+def dominant_normals(normals: np.ndarray, max_count: int = 4, min_share: float = 0.08,
+                     radius_deg: float = 12.0) -> np.ndarray:
+    """(k, 3) directions many normals share (the faces of a box): peaks of the share of normals
+    within ``radius_deg`` of each direction of a half-sphere grid, strongest first."""
     bins = fibonacci_hemisphere(400)
-    axis_like = np.abs(normals @ bins.T)  # (n, b), sign-free
-    owner = np.argmax(axis_like, axis=1)
-    counts = np.bincount(owner, minlength=len(bins))
+    near = np.abs(normals @ bins.T) > np.cos(np.radians(radius_deg))  # (n, b), sign-free
+    counts = near.sum(axis=0)
     found: list[np.ndarray] = []
     for b in np.argsort(-counts, kind="stable"):
         if counts[b] < min_share * len(normals) or len(found) >= max_count:
             break
-        centre = bins[b]
-        near = np.abs(normals @ centre) > np.cos(np.radians(12.0))
-        chosen = normals[near] * np.sign(normals[near] @ centre)[:, None]
-        direction = chosen.mean(axis=0)
-        direction /= np.linalg.norm(direction)
-        if all(abs(direction @ f) < np.cos(np.radians(10.0)) for f in found):
+        direction = bins[b]
+        for radius in (radius_deg, radius_deg / 3.0):  # then a tighter mean: edge normals lean
+            around = np.abs(normals @ direction) > np.cos(np.radians(radius))
+            if not around.any():
+                break
+            direction = (normals[around] * np.sign(normals[around] @ direction)[:, None]).mean(axis=0)
+            direction /= np.linalg.norm(direction)
+        if all(abs(direction @ f) < np.cos(np.radians(2 * radius_deg)) for f in found):
             found.append(direction)
     return np.array(found).reshape(-1, 3)
 
@@ -155,9 +158,14 @@ def offset_grid(points: np.ndarray, directions: np.ndarray, steps: int) -> tuple
 
 
 def refine_plane(judge: Judge, probe: np.ndarray, probe_normals: np.ndarray, normal: np.ndarray, offset: float,
-                 tolerance: float, violation_weight: float, rounds: int = 16) -> tuple[np.ndarray, float]:
-    """Compass search over (tilt, tilt, offset) maximizing the plane's score; steps halve when stuck."""
+                 tolerance: float, violation_weight: float, rounds: int = 16,
+                 min_improvement: float | None = None) -> tuple[np.ndarray, float]:
+    """Compass search over (tilt, tilt, offset) maximizing the plane's score; steps halve when stuck.
+    A move must raise the score by ``min_improvement`` (default: one probe point's worth); a larger
+    value keeps a measured face normal unless tilting it clearly explains the scan better."""
     angle, shift = np.radians(2.0), tolerance
+    if min_improvement is None:
+        min_improvement = 1.0 / len(probe)
     moves = np.array([[0, 0, 0], [1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=float)
     for _ in range(rounds):
         helper = np.eye(3)[np.argmin(np.abs(normal))]
@@ -170,9 +178,9 @@ def refine_plane(judge: Judge, probe: np.ndarray, probe_normals: np.ndarray, nor
         offsets = -(normals @ centre) + shift * moves[:, 2]
         scores = plane_evidence(judge, probe, probe_normals, normals, offsets).score(violation_weight)
         best = int(np.argmax(scores))
-        if scores[best] <= scores[0] + 1.0 / len(probe):  # move only for at least one point's worth
+        if scores[best] <= scores[0] + min_improvement:
             angle, shift = angle / 2.0, shift / 2.0
-            if angle < np.radians(0.3):
+            if shift < tolerance / 8.0:
                 break
         else:
             normal, offset = normals[best], float(offsets[best])

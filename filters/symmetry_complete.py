@@ -26,6 +26,8 @@ COARSE_PROBE, REFINE_PROBE, FINE_PROBE = 128, 300, 1024
 AXIS_PROBE = 500
 #: Offsets tried per candidate normal, across the object.
 OFFSETS = 16
+#: Score gain (share of the probe) a move must bring to tilt a plane off a measured face normal.
+FACE_STICKINESS = 0.02
 #: A violation costs this many supports in a plane's score.
 VIOLATION_WEIGHT = 4.0
 #: A swept ring is kept when this share of its testable points lands on the scan with agreeing normals.
@@ -42,7 +44,7 @@ def symmetry_complete(
     max_violation: Annotated[float, Param(
         "Refuse a symmetry when more than this share of the points it maps lands in space the camera saw "
         "empty (in front of the observed surface, off its silhouette, under the support plane).",
-        range=(0.0, 1.0))] = 0.01,
+        range=(0.0, 1.0))] = 0.015,
     min_consistency: Annotated[float, Param(
         "Refuse a symmetry unless this share of its testable points (those the camera could have seen) "
         "lands on the observed surface with an agreeing normal (SymSeg's inlier test).",
@@ -153,11 +155,11 @@ def symmetry_complete(
             max_axis_violation=max_axis_violation, min_gain=min_gain)
     if rotation_axis is None:
         probe = np.arange(0, len(points), max(1, len(points) // FINE_PROBE))
-        candidates = _directions(surface.normals[probe], surface.smooth[probe], support_plane, directions)
+        candidates, exact = _directions(surface.normals[probe], surface.smooth[probe], support_plane, directions)
     else:  # a body of revolution's only other mirror: across its axis (the unseen bottom of a can)
-        candidates = rotation_axis[0][None]
+        candidates, exact = rotation_axis[0][None], 1
     accepted, report["planes"], report["candidates"] = _planes(
-        judge, surface, additions, candidates, max_planes=max_planes, max_violation=max_violation,
+        judge, surface, additions, candidates, exact, max_planes=max_planes, max_violation=max_violation,
         min_support=min_support, min_consistency=min_consistency, min_gain=min_gain)
 
     footprint = 0
@@ -227,7 +229,8 @@ def _rotation(judge: Judge, surface, additions: _Additions, *, max_axis_residual
     fit = fit_rotation_axis(surface.smooth, surface.normals)
     if fit is not None:
         direction, point, residual = fit
-        if residual <= max_axis_residual:  # only a plausible axis is worth refining
+        if residual <= max_axis_residual and _ring_share(judge, surface, direction, point, additions.spacing) >= 0.5:
+            # only a plausible axis is worth refining
             probe = np.arange(0, len(surface.smooth), max(1, len(surface.smooth) // AXIS_PROBE))
             direction, point = refine_rotation_axis(surface.smooth[probe], surface.normals[probe], surface.tree,
                                                     surface.normals, direction, point, 3.0 * additions.spacing)
@@ -288,7 +291,20 @@ def _rotation(judge: Judge, surface, additions: _Additions, *, max_axis_residual
     return (direction, point), report
 
 
-def _planes(judge: Judge, surface, additions: _Additions, candidates: np.ndarray, *, max_planes: int,
+def _ring_share(judge: Judge, surface, direction: np.ndarray, point: np.ndarray, spacing: float) -> float:
+    """Share of a coarse sweep (four times the spacing) on rings that agree with the scan: a cheap
+    first look before the axis is refined."""
+    profile, profile_normals, _ = profile_of(surface.smooth, surface.normals, direction, point, 2.0 * spacing)
+    swept, swept_normals, owner = sweep(profile, profile_normals, direction, point, 4.0 * spacing)
+    kind, agree, violation = judge.classify(swept, swept_normals)
+    rings = len(profile)
+    testable = np.bincount(owner, weights=(kind == SURFACE), minlength=rings) + np.bincount(
+        owner, weights=violation, minlength=rings)
+    ring_ok = np.bincount(owner, weights=agree, minlength=rings) >= RING_AGREEMENT * np.maximum(testable, 1e-12)
+    return float(ring_ok[owner].mean())
+
+
+def _planes(judge: Judge, surface, additions: _Additions, candidates: np.ndarray, exact: int, *, max_planes: int,
             max_violation: float, min_support: float, min_consistency: float, min_gain: float):
     """Search, refine and keep mirror planes; returns (kept [(normal, d)], report entries, candidates tried)."""
     smooth, normals = surface.smooth, surface.normals
@@ -299,7 +315,7 @@ def _planes(judge: Judge, surface, additions: _Additions, candidates: np.ndarray
     plane_normals, plane_offsets = offset_grid(smooth[fine], candidates, OFFSETS)
     coarse_evidence = plane_evidence(judge, smooth[coarse], normals[coarse], plane_normals, plane_offsets)
     score = coarse_evidence.score(VIOLATION_WEIGHT)
-    promising = np.flatnonzero((coarse_evidence.hidden >= min_gain) & (coarse_evidence.violation <= 4 * max_violation + 0.05))
+    promising = np.flatnonzero((coarse_evidence.hidden >= min_gain) & (coarse_evidence.violation <= 0.15))
     order = promising[np.argsort(-score[promising], kind="stable")]
     diagonal = float(np.linalg.norm(smooth.max(axis=0) - smooth.min(axis=0)))
     seeds: list[int] = []
@@ -309,8 +325,11 @@ def _planes(judge: Judge, surface, additions: _Additions, candidates: np.ndarray
         if all(_difference(plane_normals[c], plane_offsets[c], plane_normals[s], plane_offsets[s], diagonal) > 0.05
                for s in seeds):
             seeds.append(int(c))
+    # a seed on a measured face normal is refined twice: kept on the normal unless tilting clearly
+    # helps (a box), and free (a carton whose faces bulge); the evidence below picks
+    runs = [(c, None) for c in seeds] + [(c, FACE_STICKINESS) for c in seeds if c % len(candidates) < exact]
     refined = [refine_plane(judge, smooth[middle], normals[middle], plane_normals[c], plane_offsets[c],
-                            judge.tolerance, VIOLATION_WEIGHT) for c in seeds]
+                            judge.tolerance, VIOLATION_WEIGHT, min_improvement=sticky) for c, sticky in runs]
     entries: list[dict] = []
     accepted: list[tuple[np.ndarray, float]] = []
     if not refined:
@@ -377,7 +396,8 @@ def _difference(n1: np.ndarray, d1: float, n2: np.ndarray, d2: float, diagonal: 
 
 def _directions(normals: np.ndarray, points: np.ndarray, support_plane: np.ndarray | None,
                 sphere: int) -> np.ndarray:
-    """Candidate plane normals: from the data first, then a half-sphere grid."""
+    """Candidate plane normals (k, 3): from the data first, then a half-sphere grid; and how many
+    leading ones are face normals (exact directions: refined in offset only)."""
     faces = dominant_normals(normals)
     parts = [faces]
     if len(faces) > 1:
@@ -391,7 +411,7 @@ def _directions(normals: np.ndarray, points: np.ndarray, support_plane: np.ndarr
         parts.append(fibonacci_hemisphere(sphere))
     stacked = np.vstack([p for p in parts if len(p)])
     stacked = stacked[np.linalg.norm(stacked, axis=1) > 1e-9]
-    return unique_directions(stacked)
+    return unique_directions(stacked), len(faces)
 
 
 def _footprint(points: np.ndarray, plane: np.ndarray, spacing: float) -> np.ndarray:

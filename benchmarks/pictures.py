@@ -1,0 +1,88 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""Pictures of completed scans: observed points grey, synthesized red, seen from two sides.
+
+    python -m benchmarks.pictures OUT.png RESULT.ply [RESULT.ply ...] [--titles a,b,...]
+
+Each result is a PLY written by ``symfilter run`` (vertex property ``synthesized``). The first
+view looks from the camera's side (the scan's viewpoint when the PLY header has one, else from
+-z), the second from the opposite side, where the completion shows. Headless (matplotlib Agg),
+deterministic; the closing notes of the completion work use it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+
+def _view_axes(points: np.ndarray, viewpoint: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """Unit viewing direction (3,) from the camera to the object, and an up vector (3,) across it."""
+    centre = points.mean(axis=0)
+    forward = centre - (viewpoint if viewpoint is not None else centre - [0.0, 0.0, 1.0])
+    forward /= np.linalg.norm(forward)
+    up = np.array([0.0, -1.0, 0.0]) if abs(forward[1]) < 0.9 else np.array([0.0, 0.0, 1.0])
+    up = up - (up @ forward) * forward
+    return forward, up / np.linalg.norm(up)
+
+
+def draw(ax, points: np.ndarray, synthesized: np.ndarray, forward: np.ndarray, up: np.ndarray,
+         flip: bool, size: float) -> None:
+    """Orthographic projection on ``ax``: far points first, so near ones cover them."""
+    if flip:
+        forward = -forward
+    right = np.cross(forward, up)
+    centre = points.mean(axis=0)
+    local = points - centre
+    x, y, depth = local @ right, local @ up, local @ forward
+    order = np.argsort(-depth, kind="stable")
+    colours = np.where(synthesized[order, None] > 0, [[0.85, 0.1, 0.1]], [[0.45, 0.45, 0.45]])
+    ax.scatter(x[order], y[order], s=size, c=colours, linewidths=0)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
+def render(paths: Sequence[Path], out: Path, titles: Sequence[str] | None = None) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from symfilter.plugin.io import load_scan
+
+    fig, axes = plt.subplots(2, len(paths), figsize=(3.2 * len(paths), 6.2), squeeze=False)
+    for column, path in enumerate(paths):
+        cloud = load_scan(path)
+        synthesized = cloud.attr("synthesized", 0, np.uint8)
+        forward, up = _view_axes(cloud.points, cloud.viewpoint)
+        size = float(np.clip(4000.0 / max(len(cloud), 1), 0.3, 3.0))
+        for row, flip in enumerate((False, True)):
+            draw(axes[row, column], cloud.points, synthesized, forward, up, flip, size)
+        title = titles[column] if titles else Path(path).stem
+        axes[0, column].set_title(f"{title}\n{int((synthesized == 0).sum())} observed, "
+                                  f"{int(synthesized.sum())} added", fontsize=8)
+    axes[0, 0].set_ylabel("from the camera", fontsize=8)
+    axes[1, 0].set_ylabel("from behind", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("out", type=Path)
+    parser.add_argument("results", type=Path, nargs="+")
+    parser.add_argument("--titles", help="comma-separated column titles")
+    args = parser.parse_args(argv)
+    render(args.results, args.out, args.titles.split(",") if args.titles else None)
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
