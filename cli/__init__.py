@@ -192,9 +192,15 @@ def report(out_dir):
                 if entry["filter"] == "mirror-complete":
                     info.update(candidates=len(item.get("candidates", [])), accepted=len(item.get("accepted", [])),
                                 points_out=item.get("points_out"))
+                if entry["filter"] == "symmetry-complete":
+                    rotated = bool(item.get("rotation", {}).get("accepted"))
+                    info.update(candidates=item.get("candidates", "-"), points_out=item.get("points_out"),
+                                points_in=item.get("points_in"),
+                                accepted=f"{len(item.get('accepted', []))}" + (" + axis" if rotated else ""))
         stages = " ".join(f"{e['filter']}={e['seconds']:.3f}" for e in data.get("filters", []) if "seconds" in e)
         for layer, info in sorted(per_layer.items()) or [("-", {})]:
-            rows.append((path.stem, layer, str(data.get("points_in", "")), str(info.get("points_out", data.get("points_out", ""))),
+            rows.append((path.stem, layer, str(info.get("points_in", data.get("points_in", ""))),
+                         str(info.get("points_out", data.get("points_out", ""))),
                          str(info.get("planes", "-")), str(info.get("corners", "-")), str(info.get("candidates", "-")),
                          str(info.get("accepted", "-")), stages))
             stages = ""
