@@ -22,6 +22,8 @@ from symfilter.plugin import Cloud, Param, register
 WORK_POINTS = 20000
 #: Probe sizes: points on which planes are searched (coarse), refined, and judged (fine).
 COARSE_PROBE, REFINE_PROBE, FINE_PROBE = 128, 300, 1024
+#: Profile cell of a rotation, in point spacings.
+PROFILE_CELL = 2.0
 #: Points turned about a candidate axis to refine it.
 AXIS_PROBE = 500
 #: Offsets tried per candidate normal, across the object.
@@ -68,7 +70,7 @@ def symmetry_complete(
         "with the scan (the rings of a handle do not).", range=(0.0, 1.0))] = 0.85,
     max_axis_violation: Annotated[float, Param(
         "Refuse a rotation when more than this share of the kept rings lands in space seen empty.",
-        range=(0.0, 1.0))] = 0.04,
+        range=(0.0, 1.0))] = 0.05,
     directions: Annotated[int, Param(
         "Plane normals sampled on the half sphere, besides those the data suggest (face normals, their "
         "bisectors, the support plane's normal and its perpendiculars, principal axes).",
@@ -77,7 +79,8 @@ def symmetry_complete(
         "Count points that map off the object's silhouette as seen empty (an isolated object); turn off "
         "when other objects may hide parts of it.")] = True,
     fill_bottom: Annotated[bool, Param(
-        "Add the completed object's footprint on meta['support_plane'] (the unseen bottom).")] = True,
+        "Add the completed object's footprint on meta['support_plane'] (the unseen bottom) when a mirror "
+        "plane was kept.")] = True,
     plane_layer: Annotated[bool, Param("Also return an 'aux' mesh layer with one square per kept plane.")] = True,
 ) -> Cloud | list[Cloud]:
     """Complete an object by the symmetries its single view supports, and only those.
@@ -153,17 +156,19 @@ def symmetry_complete(
         rotation_axis, report["rotation"] = _rotation(
             judge, surface, additions, max_axis_residual=max_axis_residual, min_rings=min_rings,
             max_axis_violation=max_axis_violation, min_gain=min_gain)
+    accepted: list = []
+    report["planes"], report["candidates"] = [], 0
+    # a body of revolution is whole once swept: its mid-plane and its base are not pinned by one view
+    # (measured on the tuning half: added points 3-28 % within 1 % of the diagonal), so no planes
     if rotation_axis is None:
         probe = np.arange(0, len(points), max(1, len(points) // FINE_PROBE))
         candidates, exact = _directions(surface.normals[probe], surface.smooth[probe], support_plane, directions)
-    else:  # a body of revolution's only other mirror: across its axis (the unseen bottom of a can)
-        candidates, exact = rotation_axis[0][None], 1
-    accepted, report["planes"], report["candidates"] = _planes(
-        judge, surface, additions, candidates, exact, max_planes=max_planes, max_violation=max_violation,
-        min_support=min_support, min_consistency=min_consistency, min_gain=min_gain)
+        accepted, report["planes"], report["candidates"] = _planes(
+            judge, surface, additions, candidates, exact, max_planes=max_planes, max_violation=max_violation,
+            min_support=min_support, min_consistency=min_consistency, min_gain=min_gain)
 
     footprint = 0
-    if fill_bottom and support_plane is not None and (accepted or rotation_axis is not None):
+    if fill_bottom and support_plane is not None and accepted:
         bottom = _footprint(np.vstack([points, additions.points]), support_plane, spacing)
         footprint = additions.add(bottom, np.tile(-support_plane[:3], (len(bottom), 1)), -2, np.full(len(bottom), -1))
     report["footprint_points"] = footprint
@@ -251,8 +256,9 @@ def _rotation(judge: Judge, surface, additions: _Additions, *, max_axis_residual
             trial["rejected_because"] = f"residual {residual:.3f} > max_axis_residual {max_axis_residual}"
             trial["merit"] = -np.inf
         else:
+            # profile cells of a few spacings average the depth noise along the observed profile
             profile, profile_normals, profile_source = profile_of(surface.smooth, surface.normals, direction, point,
-                                                                  spacing)
+                                                                  PROFILE_CELL * spacing)
             # judge the rings on a sweep at twice the spacing, then sweep the kept ones at the spacing
             swept, swept_normals, owner = sweep(profile, profile_normals, direction, point, 2.0 * spacing)
             kind, agree, violation = judge.classify(swept, swept_normals)
