@@ -1,0 +1,82 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""What symmetry-complete adds and returns: merged additions, the footprint, the output layer (private)."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+from scipy.spatial import cKDTree
+
+from symfilter.plugin import Cloud
+
+
+class Additions:
+    """Synthesized points kept so far, merged on a grid of the point spacing.
+
+    Attributes: ``points`` (m, 3), ``normals`` (m, 3), ``mirror`` (m,) int (plane index; -1 rotation,
+    -2 footprint), ``source`` (m,) int (index of the observed point it came from, -1 none), ``merged``.
+    """
+
+    def __init__(self, observed: np.ndarray, spacing: float):
+        self.observed, self.spacing = observed, spacing
+        self.points, self.normals = np.empty((0, 3)), np.empty((0, 3))
+        self.mirror, self.source = np.empty(0, np.int32), np.empty(0, np.int64)
+        self.merged = 0
+
+    def add(self, points: np.ndarray, normals: np.ndarray, mirror: int, source: np.ndarray) -> int:
+        """Keep the points farther than one spacing from everything so far, one per grid cell."""
+        existing = np.vstack([self.observed, self.points])
+        fresh = cKDTree(existing).query(points, distance_upper_bound=self.spacing)[0] > self.spacing
+        cells = np.floor(points[fresh] / self.spacing).astype(np.int64)
+        first = np.sort(np.unique(cells, axis=0, return_index=True)[1])
+        self.merged += len(points) - len(first)
+        chosen = np.flatnonzero(fresh)[first]
+        self.points = np.vstack([self.points, points[chosen]])
+        self.normals = np.vstack([self.normals, normals[chosen]])
+        self.mirror = np.r_[self.mirror, np.full(len(chosen), mirror, np.int32)]
+        self.source = np.r_[self.source, np.asarray(source)[chosen]]
+        return len(chosen)
+
+    def drop_last(self, count: int) -> None:
+        keep = len(self.points) - count
+        self.points, self.normals = self.points[:keep], self.normals[:keep]
+        self.mirror, self.source = self.mirror[:keep], self.source[:keep]
+
+
+def footprint(points: np.ndarray, plane: np.ndarray, spacing: float) -> np.ndarray:
+    """Points (m, 3) on the support plane every ``spacing`` under the completed object's filled
+    outline (what stands on a table covers the table inside its base)."""
+    normal, offset = plane[:3], plane[3]
+    helper = np.eye(3)[np.argmin(np.abs(normal))]
+    first = np.cross(normal, helper)
+    first /= np.linalg.norm(first)
+    second = np.cross(normal, first)
+    flat = np.c_[points @ first, points @ second]
+    low = flat.min(axis=0)
+    cells = np.floor((flat - low) / spacing).astype(np.int64)
+    grid = np.zeros(cells.max(axis=0) + 1, dtype=bool)
+    grid[cells[:, 0], cells[:, 1]] = True
+    grid = ndimage.binary_fill_holes(ndimage.binary_closing(np.pad(grid, 2), iterations=2))[2:-2, 2:-2] | grid
+    i, j = np.nonzero(grid)
+    uv = low + (np.c_[i, j] + 0.5) * spacing
+    return uv[:, :1] * first + uv[:, 1:] * second - offset * normal
+
+
+def with_added(cloud: Cloud, additions: Additions, work: np.ndarray, work_normals: np.ndarray) -> Cloud:
+    """The observed cloud plus the additions; their attributes and colours are those of their source point."""
+    count = len(additions.points)
+    source = np.where(additions.source >= 0, work[np.maximum(additions.source, 0)], 0)
+    attrs = {}
+    for key, values in cloud.attrs.items():
+        if key not in ("synthesized", "mirror"):
+            attrs[key] = np.concatenate([values, values[source]])
+    attrs["synthesized"] = np.r_[cloud.attr("synthesized", 0, np.uint8), np.ones(count, np.uint8)]
+    attrs["mirror"] = np.r_[np.full(len(cloud), -1, np.int32), additions.mirror]
+    observed_normals = cloud.normals
+    if observed_normals is None:  # the judged subset's fitted normals, spread to every point of its stride
+        observed_normals = work_normals[np.minimum(np.arange(len(cloud)) // max(1, work[1] - work[0] if len(work) > 1 else 1),
+                                                   len(work) - 1)]
+    colors = None if cloud.colors is None else np.vstack([cloud.colors, cloud.colors[source]])
+    return cloud.replace(points=np.vstack([cloud.points, additions.points]),
+                         normals=np.vstack([observed_normals, additions.normals]), colors=colors, faces=None,
+                         attrs=attrs)

@@ -1,0 +1,236 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""Mirror-plane hypotheses n.x + d = 0: candidates, evidence, refinement (private to symmetry-complete)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from symfilter.filters._evidence import Evidence, Judge
+from symfilter.filters._view import HIDDEN
+
+#: Mirrored points classified per batch (candidates x probe points), to bound memory.
+BATCH_POINTS = 400_000
+#: Probe sizes: points on which planes are searched (coarse), refined, and judged (fine).
+COARSE_PROBE, REFINE_PROBE, FINE_PROBE = 128, 300, 1024
+#: Offsets tried per candidate normal, across the object.
+OFFSETS = 16
+#: Score gain (share of the probe) a move must bring to tilt a plane off a measured face normal.
+FACE_STICKINESS = 0.02
+#: A violation costs this many supports in a plane's score.
+VIOLATION_WEIGHT = 4.0
+
+
+def reflect(points: np.ndarray, normals: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """(c, n, 3): ``points`` (n, 3) mirrored through each plane of ``normals`` (c, 3), ``offsets`` (c,)."""
+    signed = points @ normals.T + offsets
+    return points[None] - 2.0 * signed.T[:, :, None] * normals[:, None, :]
+
+
+def reflect_directions(vectors: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """(c, n, 3): direction vectors (n, 3) mirrored through planes with ``normals`` (c, 3)."""
+    return vectors[None] - 2.0 * (vectors @ normals.T).T[:, :, None] * normals[:, None, :]
+
+
+def plane_evidence(judge: Judge, probe: np.ndarray, probe_normals: np.ndarray, normals: np.ndarray,
+                   offsets: np.ndarray) -> Evidence:
+    """Evidence of every plane, in batches."""
+    step = max(1, BATCH_POINTS // max(len(probe), 1))
+    parts = []
+    for start in range(0, len(normals), step):
+        n, d = normals[start:start + step], offsets[start:start + step]
+        parts.append(judge.evidence(reflect(probe, n, d), reflect_directions(probe_normals, n)))
+    return Evidence(*(np.concatenate([getattr(p, f) for p in parts]) for f in Evidence.__dataclass_fields__))
+
+
+def fibonacci_hemisphere(count: int) -> np.ndarray:
+    """(count, 3) near-uniform unit vectors with z >= 0 (a plane normal and its negative are one plane)."""
+    i = np.arange(count) + 0.5
+    z = 1.0 - i / count
+    azimuth = np.pi * (1.0 + 5.0**0.5) * i
+    r = np.sqrt(1.0 - z * z)
+    return np.c_[r * np.cos(azimuth), r * np.sin(azimuth), z]
+
+
+def dominant_normals(normals: np.ndarray, max_count: int = 4, min_share: float = 0.08,
+                     radius_deg: float = 12.0) -> np.ndarray:
+    """(k, 3) directions many normals share (the faces of a box): peaks of the share of normals
+    within ``radius_deg`` of each direction of a half-sphere grid, strongest first."""
+    bins = fibonacci_hemisphere(400)
+    near = np.abs(normals @ bins.T) > np.cos(np.radians(radius_deg))  # (n, b), sign-free
+    counts = near.sum(axis=0)
+    found: list[np.ndarray] = []
+    for b in np.argsort(-counts, kind="stable"):
+        if counts[b] < min_share * len(normals) or len(found) >= max_count:
+            break
+        direction = bins[b]
+        for radius in (radius_deg, radius_deg / 3.0):  # then a tighter mean: edge normals lean
+            around = np.abs(normals @ direction) > np.cos(np.radians(radius))
+            if not around.any():
+                break
+            direction = (normals[around] * np.sign(normals[around] @ direction)[:, None]).mean(axis=0)
+            direction /= np.linalg.norm(direction)
+        if all(abs(direction @ f) < np.cos(np.radians(2 * radius_deg)) for f in found):
+            found.append(direction)
+    return np.array(found).reshape(-1, 3)
+
+
+def unique_directions(directions: np.ndarray, min_angle_deg: float = 3.0) -> np.ndarray:
+    """Directions (k, 3) without (anti)parallel repeats, normalized, in input order."""
+    directions = directions / np.linalg.norm(directions, axis=1, keepdims=True)
+    keep: list[int] = []
+    limit = np.cos(np.radians(min_angle_deg))
+    for index, direction in enumerate(directions):  # a few hundred directions: small
+        if not keep or np.abs(directions[keep] @ direction).max() < limit:
+            keep.append(index)
+    return directions[keep]
+
+
+def perpendicular_fan(axis: np.ndarray, step_deg: float) -> np.ndarray:
+    """Unit vectors perpendicular to ``axis`` every ``step_deg`` over half a turn."""
+    helper = np.eye(3)[np.argmin(np.abs(axis))]
+    first = np.cross(axis, helper)
+    first /= np.linalg.norm(first)
+    second = np.cross(axis, first)
+    angles = np.radians(np.arange(0.0, 180.0, step_deg))
+    return np.cos(angles)[:, None] * first + np.sin(angles)[:, None] * second
+
+
+def offset_grid(points: np.ndarray, directions: np.ndarray, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """Planes (normals (c, 3), offsets (c,)) for every direction at ``steps`` positions across the points."""
+    projections = points @ directions.T  # (n, k)
+    low, high = np.percentile(projections, [2, 98], axis=0)
+    margin = 0.1 * (high - low)
+    fractions = np.linspace(0.0, 1.0, steps)
+    positions = (low - margin)[None] + fractions[:, None] * (high - low + 2 * margin)[None]  # (steps, k)
+    normals = np.repeat(directions[None], steps, axis=0).reshape(-1, 3)
+    return normals, -positions.reshape(-1)
+
+
+def refine_plane(judge: Judge, probe: np.ndarray, probe_normals: np.ndarray, normal: np.ndarray, offset: float,
+                 tolerance: float, violation_weight: float, rounds: int = 16,
+                 min_improvement: float | None = None) -> tuple[np.ndarray, float]:
+    """Compass search over (tilt, tilt, offset) maximizing the plane's score; steps halve when stuck.
+    A move must raise the score by ``min_improvement`` (default: one probe point's worth); a larger
+    value keeps a measured face normal unless tilting it clearly explains the scan better."""
+    angle, shift = np.radians(2.0), tolerance
+    if min_improvement is None:
+        min_improvement = 1.0 / len(probe)
+    moves = np.array([[0, 0, 0], [1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=float)
+    for _ in range(rounds):
+        helper = np.eye(3)[np.argmin(np.abs(normal))]
+        first = np.cross(normal, helper)
+        first /= np.linalg.norm(first)
+        second = np.cross(normal, first)
+        centre = -offset * normal + (probe.mean(axis=0) @ first) * first + (probe.mean(axis=0) @ second) * second
+        normals = normal + angle * (moves[:, :1] * first + moves[:, 1:2] * second)
+        normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+        offsets = -(normals @ centre) + shift * moves[:, 2]
+        scores = plane_evidence(judge, probe, probe_normals, normals, offsets).score(violation_weight)
+        best = int(np.argmax(scores))
+        if scores[best] <= scores[0] + min_improvement:
+            angle, shift = angle / 2.0, shift / 2.0
+            if shift < tolerance / 8.0:
+                break
+        else:
+            normal, offset = normals[best], float(offsets[best])
+    # the score is flat where silhouettes pin nothing: take the middle of its best stretch of offsets
+    shifts = offset + tolerance * np.linspace(-2.0, 2.0, 33)
+    scores = plane_evidence(judge, probe, probe_normals, np.repeat(normal[None], len(shifts), axis=0),
+                            shifts).score(violation_weight)
+    best = np.flatnonzero(scores >= scores.max() - 1e-12)
+    run = best[(best >= best[0]) & (np.cumsum(np.r_[0, np.diff(best) > 1]) == 0)]  # the first contiguous stretch
+    return normal, float(shifts[run].mean())
+
+
+def search_planes(judge: Judge, surface, additions, candidates: np.ndarray, exact: int, *, max_planes: int,
+                  max_violation: float, min_support: float, min_consistency: float, min_gain: float):
+    """Search, refine and keep mirror planes; returns (kept [(normal, d)], report entries, candidates tried)."""
+    smooth, normals = surface.smooth, surface.normals
+    n = len(smooth)
+    fine = np.arange(0, n, max(1, n // FINE_PROBE))
+    middle = fine[:: max(1, len(fine) // REFINE_PROBE)]
+    coarse = fine[:: max(1, len(fine) // COARSE_PROBE)]
+    plane_normals, plane_offsets = offset_grid(smooth[fine], candidates, OFFSETS)
+    coarse_evidence = plane_evidence(judge, smooth[coarse], normals[coarse], plane_normals, plane_offsets)
+    score = coarse_evidence.score(VIOLATION_WEIGHT)
+    promising = np.flatnonzero((coarse_evidence.hidden >= min_gain) & (coarse_evidence.violation <= 0.15))
+    order = promising[np.argsort(-score[promising], kind="stable")]
+    diagonal = float(np.linalg.norm(smooth.max(axis=0) - smooth.min(axis=0)))
+    seeds: list[int] = []
+    for c in order:  # the best few distinct planes
+        if len(seeds) >= max_planes + 1:
+            break
+        if all(plane_difference(plane_normals[c], plane_offsets[c], plane_normals[s], plane_offsets[s], diagonal) > 0.05
+               for s in seeds):
+            seeds.append(int(c))
+    # a seed on a measured face normal is refined twice: kept on the normal unless tilting clearly
+    # helps (a box), and free (a carton whose faces bulge); the evidence below picks
+    runs = [(c, None) for c in seeds] + [(c, FACE_STICKINESS) for c in seeds if c % len(candidates) < exact]
+    refined = [refine_plane(judge, smooth[middle], normals[middle], plane_normals[c], plane_offsets[c],
+                            judge.tolerance, VIOLATION_WEIGHT, min_improvement=sticky) for c, sticky in runs]
+    entries: list[dict] = []
+    accepted: list[tuple[np.ndarray, float]] = []
+    if not refined:
+        return accepted, entries, len(plane_normals)
+    r_normals = np.array([v for v, _ in refined])
+    r_offsets = np.array([d for _, d in refined])
+    evidence = plane_evidence(judge, smooth[fine], normals[fine], r_normals, r_offsets)
+    for rank in np.argsort(-evidence.score(VIOLATION_WEIGHT), kind="stable"):
+        normal, offset = r_normals[rank], float(r_offsets[rank])
+        entry = {"normal": normal.tolist(), "d": offset, "support": float(evidence.support[rank]),
+                 "consistency": float(evidence.consistency[rank]), "violation": float(evidence.violation[rank]),
+                 "hidden": float(evidence.hidden[rank])}
+        entries.append(entry)
+        if evidence.violation[rank] > max_violation:
+            entry["rejected_because"] = f"violation {evidence.violation[rank]:.3f} > max_violation {max_violation}"
+        elif evidence.support[rank] < min_support:
+            entry["rejected_because"] = f"support {evidence.support[rank]:.3f} < min_support {min_support}"
+        elif evidence.consistency[rank] < min_consistency:
+            entry["rejected_because"] = f"consistency {evidence.consistency[rank]:.3f} < min_consistency {min_consistency}"
+        elif len(accepted) >= max_planes:
+            entry["rejected_because"] = f"max_planes {max_planes} reached"
+        elif any(plane_difference(normal, offset, v, d, diagonal) < 0.02 for v, d in accepted):
+            entry["rejected_because"] = "duplicate of a kept plane"
+        else:
+            # planes compose with each other (a box's octants), not with the rotation: its sweep is whole
+            from_planes = additions.mirror >= 0
+            source = np.vstack([smooth, additions.points[from_planes]])
+            source_normals = np.vstack([normals, additions.normals[from_planes]])
+            source_index = np.r_[np.arange(n), additions.source[from_planes]]
+            mirrored = reflect(source, normal[None], np.array([offset]))[0]
+            mirrored_normals = reflect_directions(source_normals, normal[None])[0]
+            hidden = judge.classify(mirrored, mirrored_normals)[0] == HIDDEN
+            count = additions.add(mirrored[hidden], mirrored_normals[hidden], len(accepted), source_index[hidden])
+            entry["gain"] = gain = count / n
+            if gain < min_gain:
+                additions.drop_last(count)
+                entry["rejected_because"] = f"gain {gain:.3f} < min_gain {min_gain}"
+            else:
+                entry["accepted"] = True
+                accepted.append((normal, offset))
+    return accepted, entries, len(plane_normals)
+
+
+def plane_difference(n1: np.ndarray, d1: float, n2: np.ndarray, d2: float, diagonal: float) -> float:
+    cosine = float(n1 @ n2)
+    return 1.0 - abs(cosine) + abs(d1 - np.sign(cosine) * d2) / diagonal
+
+
+def candidate_directions(normals: np.ndarray, points: np.ndarray, support_plane: np.ndarray | None,
+                sphere: int) -> np.ndarray:
+    """Candidate plane normals (k, 3): from the data first, then a half-sphere grid; and how many
+    leading ones are face normals (exact directions: refined in offset only)."""
+    faces = dominant_normals(normals)
+    parts = [faces]
+    if len(faces) > 1:
+        i, j = np.triu_indices(len(faces), k=1)
+        parts += [faces[i] + faces[j], faces[i] - faces[j], np.cross(faces[i], faces[j])]
+    if support_plane is not None:
+        parts += [support_plane[None, :3], perpendicular_fan(support_plane[:3], 10.0)]
+    centred = points - points.mean(axis=0)
+    parts.append(np.linalg.svd(centred, full_matrices=False)[2])
+    if sphere:
+        parts.append(fibonacci_hemisphere(sphere))
+    stacked = np.vstack([p for p in parts if len(p)])
+    stacked = stacked[np.linalg.norm(stacked, axis=1) > 1e-9]
+    return unique_directions(stacked), len(faces)

@@ -1,0 +1,283 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""Rotation-axis hypotheses: line-complex fit, refinement, profile and sweep (private to symmetry-complete)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from symfilter.filters._evidence import Judge
+from symfilter.filters._view import HIDDEN, SURFACE
+
+#: Profile cell of a rotation, in point spacings.
+PROFILE_CELL = 2.0
+#: Points turned about a candidate axis to refine it.
+AXIS_PROBE = 500
+#: A swept ring is kept when this share of its testable points lands on the scan with agreeing normals.
+RING_AGREEMENT = 0.7
+
+def fit_rotation_axis(points: np.ndarray, normals: np.ndarray, rounds: int = 3,
+                      max_residual: float = 0.25) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """Axis (direction (3,), point (3,)) whose circles the surface normals are perpendicular to.
+
+    The normal lines of a surface of revolution meet its axis: they belong to a linear line
+    complex of pitch 0 (Pottmann, Peternell & Ravani, "An introduction to line geometry with
+    applications", CAD 1999). Least squares over Plücker coordinates (n, p x n), then trimmed
+    refits on the points whose normal is within ``max_residual`` (sine) of perpendicular to the
+    circle through them. Returns None when the fit is degenerate; the third value is the median
+    residual (sine) of the last fit.
+    """
+    centre = points.mean(axis=0)
+    scale = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0))) or 1.0
+    local = (points - centre) / scale
+    use = np.ones(len(points), dtype=bool)
+    result = None
+    for _ in range(rounds):
+        if use.sum() < 20:
+            return result
+        lines = np.c_[np.cross(local[use], normals[use]), normals[use]]  # (m, 6): (p x n, n)
+        m = lines.T @ lines
+        a, b, c = m[:3, :3], m[:3, 3:], m[3:, 3:]
+        try:
+            schur = a - b @ np.linalg.solve(c, b.T)
+        except np.linalg.LinAlgError:
+            return result
+        _, vectors = np.linalg.eigh(schur)
+        direction = vectors[:, 0]
+        moment = -np.linalg.solve(c, b.T @ direction)
+        point = np.cross(direction, moment)  # closest point of the axis to the centroid (|direction| = 1)
+        radial = local - point
+        tangent = np.cross(direction, radial)
+        length = np.linalg.norm(tangent, axis=1)
+        residual = np.abs(np.einsum("ij,ij->i", normals, tangent)) / np.maximum(length, 1e-12)
+        residual[length < 1e-9] = 0.0
+        result = (direction, centre + point * scale, float(np.median(residual[use])))
+        use = residual < max_residual
+    if result is None:
+        return None
+    direction, point, residual_median = result
+    return direction, axis_point(points, normals, direction, point, use), residual_median
+
+
+def axis_residual(points: np.ndarray, normals: np.ndarray, direction: np.ndarray, point: np.ndarray) -> np.ndarray:
+    """(n,) sine of the angle between each normal and the plane through the axis and its point."""
+    tangent = np.cross(direction, points - point)
+    length = np.linalg.norm(tangent, axis=1)
+    residual = np.abs(np.einsum("ij,ij->i", normals, tangent)) / np.maximum(length, 1e-12)
+    residual[length < 1e-12] = 0.0
+    return residual
+
+
+def axis_point(points: np.ndarray, normals: np.ndarray, direction: np.ndarray, point: np.ndarray,
+               use: np.ndarray | None = None) -> np.ndarray:
+    """The point where the normals that cross an axis of ``direction`` steeply meet it, seen along the
+    axis: least-squares intersection of 2D lines (the line complex fit leans on noisy rim normals).
+    ``point`` is the fallback and fixes the height."""
+    across = normals - (normals @ direction)[:, None] * direction
+    length = np.linalg.norm(across, axis=1)
+    steep = length > 0.9
+    if use is not None:
+        steep &= use
+    if steep.sum() < 20:
+        return point
+    helper = np.eye(3)[np.argmin(np.abs(direction))]
+    first = np.cross(direction, helper)
+    first /= np.linalg.norm(first)
+    second = np.cross(direction, first)
+    flat = np.c_[points[steep] @ first, points[steep] @ second]
+    flat_normals = np.c_[across[steep] @ first, across[steep] @ second] / length[steep, None]
+    perpendicular = np.c_[-flat_normals[:, 1], flat_normals[:, 0]]
+    rhs = np.einsum("ij,ij->i", perpendicular, flat)
+    solution = np.linalg.lstsq(perpendicular, rhs, rcond=None)[0]
+    return solution[0] * first + solution[1] * second + (point @ direction) * direction
+
+
+
+def profile_of(points: np.ndarray, normals: np.ndarray, direction: np.ndarray, point: np.ndarray,
+               cell: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The (height, radius) profile (k, 2) of points about an axis on a grid of ``cell``, the
+    (axial, radial) components (k, 2) of the mean normal of each cell, and one point of each cell (k,)."""
+    relative = points - point
+    height = relative @ direction
+    radial = relative - height[:, None] * direction
+    radius = np.linalg.norm(radial, axis=1)
+    outward = radial / np.maximum(radius, 1e-12)[:, None]
+    normal_hr = np.c_[normals @ direction, np.einsum("ij,ij->i", normals, outward)]
+    cells = np.floor(np.c_[height, radius] / cell).astype(np.int64)
+    _, first, inverse, counts = np.unique(cells, axis=0, return_index=True, return_inverse=True, return_counts=True)
+    inverse = inverse.reshape(-1)
+    sums = np.zeros((len(counts), 4))
+    np.add.at(sums, inverse, np.c_[height, radius, normal_hr])
+    means = sums / counts[:, None]
+    return means[:, :2], means[:, 2:], first
+
+
+def sweep(profile: np.ndarray, profile_normals: np.ndarray, direction: np.ndarray, point: np.ndarray,
+          spacing: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Points (m, 3), normals (m, 3) and profile index (m,) of the surface of revolution of a profile,
+    every ``spacing`` along each circle."""
+    helper = np.eye(3)[np.argmin(np.abs(direction))]
+    first = np.cross(direction, helper)
+    first /= np.linalg.norm(first)
+    second = np.cross(direction, first)
+    counts = np.maximum(1, np.ceil(2 * np.pi * profile[:, 1] / spacing)).astype(np.int64)
+    owner = np.repeat(np.arange(len(profile)), counts)
+    starts = np.cumsum(counts) - counts
+    angle = 2 * np.pi * (np.arange(len(owner)) - starts[owner]) / counts[owner]
+    outward = np.cos(angle)[:, None] * first + np.sin(angle)[:, None] * second
+    points = point + profile[owner, :1] * direction + profile[owner, 1:] * outward
+    normals = profile_normals[owner, :1] * direction + profile_normals[owner, 1:] * outward
+    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+    return points, normals, owner
+
+
+def _rotate(points: np.ndarray, direction: np.ndarray, point: np.ndarray, angle: float) -> np.ndarray:
+    """``points`` (n, 3) rotated by ``angle`` (radians) about the axis through ``point`` along ``direction``."""
+    relative = points - point
+    along = (relative @ direction)[:, None] * direction
+    across = relative - along
+    return point + along + np.cos(angle) * across + np.sin(angle) * np.cross(direction, across)
+
+
+def refine_rotation_axis(points: np.ndarray, normals: np.ndarray, tree, observed_normals: np.ndarray,
+                         direction: np.ndarray, point: np.ndarray, reach: float, angles_deg=(-60.0, -30.0, 30.0, 60.0),
+                         iterations: int = 4) -> tuple[np.ndarray, np.ndarray]:
+    """Refine an axis so that the scan turned about it lands on itself (point-to-plane Gauss-Newton).
+
+    Turning the observed surface by a few angles about the true axis maps it onto itself where the
+    turned and the observed parts overlap; an axis off by ``e`` moves it by about ``angle * e``.
+    Correspondences: nearest observed point (``tree``, ``observed_normals``) within ``reach`` whose
+    normal agrees (> 0.8); ``points`` (n, 3) and ``normals`` (n, 3) are the ones turned.
+    """
+    for _ in range(iterations):
+        helper = np.eye(3)[np.argmin(np.abs(direction))]
+        first = np.cross(direction, helper)
+        first /= np.linalg.norm(first)
+        second = np.cross(direction, first)
+        residuals, jacobians = [], []
+        for angle in np.radians(angles_deg):  # a handful of angles; each vectorized over the points
+            turned = _rotate(points, direction, point, angle)
+            distance, index = tree.query(turned, distance_upper_bound=reach)
+            found = np.isfinite(distance)
+            if found.sum() < 20:
+                continue
+            target, target_normal = tree.data[index[found]], observed_normals[index[found]]
+            turned_normals = _rotate(normals[found], direction, np.zeros(3), angle)
+            use = np.einsum("ij,ij->i", turned_normals, target_normal) > 0.8
+            source = points[found][use]
+            target, target_normal = target[use], target_normal[use]
+            base = np.einsum("ij,ij->i", _rotate(source, direction, point, angle) - target, target_normal)
+            columns = []
+            step = 1e-4 * max(reach, 1e-12) * 10.0
+            for change in (("d", first), ("d", second), ("p", first), ("p", second)):
+                kind, vector = change
+                if kind == "d":
+                    tilted = direction + 1e-4 * vector
+                    tilted /= np.linalg.norm(tilted)
+                    moved = _rotate(source, tilted, point, angle)
+                    columns.append((np.einsum("ij,ij->i", moved - target, target_normal) - base) / 1e-4)
+                else:
+                    moved = _rotate(source, direction, point + step * vector, angle)
+                    columns.append((np.einsum("ij,ij->i", moved - target, target_normal) - base) / step)
+            residuals.append(base)
+            jacobians.append(np.stack(columns, axis=1))
+        if not residuals:
+            break
+        r = np.concatenate(residuals)
+        j = np.vstack(jacobians)
+        scale = 1.4826 * np.median(np.abs(r)) + 1e-12
+        weight = 1.0 / np.maximum(1.0, np.abs(r) / (2.0 * scale))  # Huber
+        jw = j * weight[:, None]
+        delta = -np.linalg.lstsq(jw.T @ j + 1e-9 * np.eye(4), jw.T @ r, rcond=None)[0]
+        direction = direction + delta[0] * first + delta[1] * second
+        direction /= np.linalg.norm(direction)
+        point = point + delta[2] * first + delta[3] * second
+        if np.linalg.norm(delta[:2]) < 1e-5 and np.linalg.norm(delta[2:]) < 1e-3 * reach:
+            break
+    return direction, point
+
+
+def search_rotation(judge: Judge, surface, additions, *, max_axis_residual: float, min_rings: float,
+                    max_axis_violation: float, min_gain: float):
+    """Try a rotation axis; returns ((direction, point) or None, report).
+
+    Axes tried: the line-complex fit, and, on a support plane, its normal (cans, cups and bowls
+    stand upright; the table fixes the direction better than normals do)."""
+    report: dict = {"tried": True}
+    axes = []
+    fit = fit_rotation_axis(surface.smooth, surface.normals)
+    if fit is not None:
+        direction, point, residual = fit
+        if residual <= max_axis_residual and ring_share(judge, surface, direction, point, additions.spacing) >= 0.5:
+            # only a plausible axis is worth refining
+            probe = np.arange(0, len(surface.smooth), max(1, len(surface.smooth) // AXIS_PROBE))
+            direction, point = refine_rotation_axis(surface.smooth[probe], surface.normals[probe], surface.tree,
+                                                    surface.normals, direction, point, 3.0 * additions.spacing)
+        axes.append(("fit", direction, point))
+    if judge.support_plane is not None:
+        up = judge.support_plane[:3]
+        centre = surface.smooth.mean(axis=0)
+        axes.append(("support normal", up, axis_point(surface.smooth, surface.normals, up, centre)))
+    if not axes:
+        report["rejected_because"] = "degenerate axis fit"
+        return None, report
+    spacing = additions.spacing
+    best = None
+    for source, direction, point in axes:
+        residual = float(np.median(axis_residual(surface.smooth, surface.normals, direction, point)))
+        trial = {"axis": source, "direction": direction.tolist(), "point": point.tolist(), "residual": residual}
+        if residual > max_axis_residual:
+            trial["rejected_because"] = f"residual {residual:.3f} > max_axis_residual {max_axis_residual}"
+            trial["merit"] = -np.inf
+        else:
+            # profile cells of a few spacings average the depth noise along the observed profile
+            profile, profile_normals, profile_source = profile_of(surface.smooth, surface.normals, direction, point,
+                                                                  PROFILE_CELL * spacing)
+            # judge the rings on a sweep at twice the spacing, then sweep the kept ones at the spacing
+            swept, swept_normals, owner = sweep(profile, profile_normals, direction, point, 2.0 * spacing)
+            kind, agree, violation = judge.classify(swept, swept_normals)
+            rings = len(profile)
+            testable = np.bincount(owner, weights=(kind == SURFACE), minlength=rings) + np.bincount(
+                owner, weights=violation, minlength=rings)
+            agreeing = np.bincount(owner, weights=agree, minlength=rings)
+            ring_ok = agreeing >= RING_AGREEMENT * np.maximum(testable, 1e-12)
+            kept = ring_ok[owner]
+            share_kept = float(kept.mean())
+            bad = float(violation[kept].mean()) if kept.any() else 1.0
+            trial.update(rings=rings, rings_kept=int(ring_ok.sum()), kept_share=share_kept, violation=bad,
+                         merit=share_kept - 10.0 * bad)
+            if share_kept < min_rings:
+                trial["rejected_because"] = f"rings kept {share_kept:.2f} < min_rings {min_rings}"
+            elif bad > max_axis_violation:
+                trial["rejected_because"] = f"violation {bad:.3f} > max_axis_violation {max_axis_violation}"
+            trial["_sweep"] = (direction, point, profile[ring_ok], profile_normals[ring_ok], profile_source[ring_ok])
+        if best is None or trial["merit"] > best["merit"]:
+            best = trial
+    sweep_args = best.pop("_sweep", None)
+    report.update({k: v for k, v in best.items() if k != "merit"})
+    report["tried_axes"] = len(axes)
+    if "rejected_because" in best:
+        return None, report
+    direction, point, profile, profile_normals, profile_source = sweep_args
+    swept, swept_normals, owner = sweep(profile, profile_normals, direction, point, spacing)
+    hidden = judge.classify(swept, swept_normals)[0] == HIDDEN
+    count = additions.add(swept[hidden], swept_normals[hidden], -1, profile_source[owner[hidden]])
+    report["gain"] = gain = count / len(surface.points)
+    if gain < min_gain:
+        additions.drop_last(count)
+        report["rejected_because"] = f"gain {gain:.3f} < min_gain {min_gain}"
+        return None, report
+    report["accepted"] = True
+    return (direction, point), report
+
+
+def ring_share(judge: Judge, surface, direction: np.ndarray, point: np.ndarray, spacing: float) -> float:
+    """Share of a coarse sweep (four times the spacing) on rings that agree with the scan: a cheap
+    first look before the axis is refined."""
+    profile, profile_normals, _ = profile_of(surface.smooth, surface.normals, direction, point, 2.0 * spacing)
+    swept, swept_normals, owner = sweep(profile, profile_normals, direction, point, 4.0 * spacing)
+    kind, agree, violation = judge.classify(swept, swept_normals)
+    rings = len(profile)
+    testable = np.bincount(owner, weights=(kind == SURFACE), minlength=rings) + np.bincount(
+        owner, weights=violation, minlength=rings)
+    ring_ok = np.bincount(owner, weights=agree, minlength=rings) >= RING_AGREEMENT * np.maximum(testable, 1e-12)
+    return float(ring_ok[owner].mean())
