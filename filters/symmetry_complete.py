@@ -18,6 +18,8 @@ from symfilter.plugin import Cloud, Param, register
 
 #: Points judged at most (a fixed-stride subset of larger scans).
 WORK_POINTS = 20000
+#: Neighbours of the local plane fits (normals, denoised sources of the added points).
+NEIGHBOURS = 24
 
 
 @register(category="Completion")
@@ -121,7 +123,7 @@ def symmetry_complete(
     # large scans are judged on a fixed-stride subset: hypotheses need shape, not every point
     work = np.arange(0, len(cloud), -(-len(cloud) // WORK_POINTS))
     points = cloud.points[work]
-    surface = fit_surface(points, viewpoint)
+    surface = fit_surface(points, viewpoint, NEIGHBOURS)
     spacing = surface.spacing
     if not spacing > 0:
         return _unchanged(cloud, "all points coincide: nothing to mirror", warnings)
