@@ -9,7 +9,7 @@ from symfilter.filters._evidence import Judge
 from symfilter.filters._view import HIDDEN, SURFACE
 
 #: Profile cell of a rotation, in point spacings.
-PROFILE_CELL = 2.0
+PROFILE_CELL = 1.0
 #: Points turned about a candidate axis to refine it.
 AXIS_PROBE = 500
 #: A swept ring is kept when this share of its testable points lands on the scan with agreeing normals.

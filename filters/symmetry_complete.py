@@ -19,7 +19,7 @@ from symfilter.plugin import Cloud, Param, register
 #: Points judged at most (a fixed-stride subset of larger scans).
 WORK_POINTS = 20000
 #: Neighbours of the local plane fits (normals, denoised sources of the added points).
-NEIGHBOURS = 24
+NEIGHBOURS = 16
 
 
 @register(category="Completion")
@@ -56,7 +56,7 @@ def symmetry_complete(
         "with the scan (the rings of a handle do not).", range=(0.0, 1.0))] = 0.85,
     max_axis_violation: Annotated[float, Param(
         "Refuse a rotation when more than this share of the kept rings lands in space seen empty.",
-        range=(0.0, 1.0))] = 0.05,
+        range=(0.0, 1.0))] = 0.04,
     directions: Annotated[int, Param(
         "Plane normals sampled on the half sphere, besides those the data suggest (face normals, their "
         "bisectors, the support plane's normal and its perpendiculars, principal axes).",
@@ -65,8 +65,8 @@ def symmetry_complete(
         "Count points that map off the object's silhouette as seen empty (an isolated object); turn off "
         "when other objects may hide parts of it.")] = True,
     fill_bottom: Annotated[bool, Param(
-        "Add the completed object's footprint on meta['support_plane'] (the unseen bottom) when a mirror "
-        "plane was kept.")] = True,
+        "Add the completed object's footprint on meta['support_plane'] (the unseen bottom) when a symmetry "
+        "was kept.")] = True,
     plane_layer: Annotated[bool, Param("Also return an 'aux' mesh layer with one square per kept plane.")] = True,
 ) -> Cloud | list[Cloud]:
     """Complete an object by the symmetries its single view supports, and only those.
@@ -142,19 +142,17 @@ def symmetry_complete(
         rotation_axis, report["rotation"] = search_rotation(
             judge, surface, additions, max_axis_residual=max_axis_residual, min_rings=min_rings,
             max_axis_violation=max_axis_violation, min_gain=min_gain)
-    accepted: list = []
-    report["planes"], report["candidates"] = [], 0
-    # a body of revolution is whole once swept: its mid-plane and its base are not pinned by one view
-    # (measured on the tuning half: added points 3-28 % within 1 % of the diagonal), so no planes
     if rotation_axis is None:
         probe = np.arange(0, len(points), max(1, len(points) // FINE_PROBE))
         candidates, exact = candidate_directions(surface.normals[probe], surface.smooth[probe], support_plane, directions)
-        accepted, report["planes"], report["candidates"] = search_planes(
-            judge, surface, additions, candidates, exact, max_planes=max_planes, max_violation=max_violation,
-            min_support=min_support, min_consistency=min_consistency, min_gain=min_gain)
+    else:  # a body of revolution's only other mirror: across its axis (the unseen bottom of a can)
+        candidates, exact = rotation_axis[0][None], 1
+    accepted, report["planes"], report["candidates"] = search_planes(
+        judge, surface, additions, candidates, exact, max_planes=max_planes, max_violation=max_violation,
+        min_support=min_support, min_consistency=min_consistency, min_gain=min_gain)
 
     footprint_points = 0
-    if fill_bottom and support_plane is not None and accepted:
+    if fill_bottom and support_plane is not None and (accepted or rotation_axis is not None):
         bottom = footprint(np.vstack([points, additions.points]), support_plane, spacing)
         footprint_points = additions.add(bottom, np.tile(-support_plane[:3], (len(bottom), 1)), -2, np.full(len(bottom), -1))
     report["footprint_points"] = footprint_points
