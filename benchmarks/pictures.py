@@ -1,7 +1,7 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """Pictures of completed scans: observed points grey, synthesized red, seen from two sides.
 
-    python -m benchmarks.pictures OUT.png RESULT.ply [RESULT.ply ...] [--titles a,b,...]
+    python -m benchmarks.pictures OUT.png RESULT.ply [RESULT.ply ...] [--titles a,b,...] [--dpi 110]
 
 Each result is a PLY written by ``symfilter run`` (vertex property ``synthesized``). The first
 view looks from the camera's side (the scan's viewpoint when the PLY header has one, else from
@@ -46,7 +46,7 @@ def draw(ax, points: np.ndarray, synthesized: np.ndarray, forward: np.ndarray, u
     ax.set_yticks([])
 
 
-def render(paths: Sequence[Path], out: Path, titles: Sequence[str] | None = None) -> Path:
+def render(paths: Sequence[Path], out: Path, titles: Sequence[str] | None = None, dpi: int = 110) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -68,7 +68,7 @@ def render(paths: Sequence[Path], out: Path, titles: Sequence[str] | None = None
     axes[0, 0].set_ylabel("from the camera", fontsize=8)
     axes[1, 0].set_ylabel("from behind", fontsize=8)
     fig.tight_layout()
-    fig.savefig(out, dpi=110)
+    fig.savefig(out, dpi=dpi)
     plt.close(fig)
     return out
 
@@ -78,8 +78,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("out", type=Path)
     parser.add_argument("results", type=Path, nargs="+")
     parser.add_argument("--titles", help="comma-separated column titles")
+    parser.add_argument("--dpi", type=int, default=110)
     args = parser.parse_args(argv)
-    render(args.results, args.out, args.titles.split(",") if args.titles else None)
+    render(args.results, args.out, args.titles.split(",") if args.titles else None, args.dpi)
     print(f"wrote {args.out}")
     return 0
 

@@ -117,3 +117,26 @@ def test_report_tables(tiny, tmp_path):
 def test_deterministic(tiny, tmp_path):
     again = runner.run_benchmark(_config(tmp_path), log=lambda _: None)
     assert runner.strip_timings(again.rows) == runner.strip_timings(tiny.rows)
+
+
+def test_pictures_draw_synthesized_points_red_and_observed_grey(tmp_path):
+    import matplotlib.image
+
+    from benchmarks.pictures import render
+    from symfilter.plugin import Cloud
+    from symfilter.plugin.io import save_ply
+
+    grid = np.mgrid[0:1:0.05, 0:1:0.05].reshape(2, -1).T
+    points = np.r_[np.c_[grid, np.zeros(len(grid))], np.c_[grid + 2.0, np.zeros(len(grid))]]
+    synthesized = np.r_[np.zeros(len(grid)), np.ones(len(grid))].astype(np.uint8)
+    def colours(flags: np.ndarray, name: str) -> tuple[int, int]:
+        save_ply(Cloud(points, attrs={"synthesized": flags}, viewpoint=[1.5, 1.5, 5.0]), tmp_path / f"{name}.ply")
+        image = matplotlib.image.imread(render([tmp_path / f"{name}.ply"], tmp_path / f"{name}.png", dpi=80))[..., :3]
+        red = (image[..., 0] - image[..., 1] > 0.3) & (np.abs(image[..., 1] - image[..., 2]) < 0.1)
+        grey = (np.abs(image[..., 0] - image[..., 1]) < 0.03) & (image[..., 0] < 0.75) & (image[..., 0] > 0.3)
+        return int(red.sum()), int(grey.sum())
+
+    red_half, grey_half = colours(synthesized, "half")
+    red_all, grey_all = colours(np.ones_like(synthesized), "all")
+    assert red_half > 20 and red_all > 1.5 * red_half  # synthesized points are red
+    assert grey_half > grey_all + 20  # observed ones grey (titles and frame are grey-free either way)
