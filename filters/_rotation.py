@@ -233,16 +233,8 @@ def search_rotation(judge: Judge, surface, additions, *, max_axis_residual: floa
             profile, profile_normals, profile_source = profile_of(surface.smooth, surface.normals, direction, point,
                                                                   PROFILE_CELL * spacing)
             # judge the rings on a sweep at twice the spacing, then sweep the kept ones at the spacing
-            swept, swept_normals, owner = sweep(profile, profile_normals, direction, point, 2.0 * spacing)
-            kind, agree, violation = judge.classify(swept, swept_normals)
+            ring_ok, share_kept, bad = judge_rings(judge, profile, profile_normals, direction, point, 2.0 * spacing)
             rings = len(profile)
-            testable = np.bincount(owner, weights=(kind == SURFACE), minlength=rings) + np.bincount(
-                owner, weights=violation, minlength=rings)
-            agreeing = np.bincount(owner, weights=agree, minlength=rings)
-            ring_ok = agreeing >= RING_AGREEMENT * np.maximum(testable, 1e-12)
-            kept = ring_ok[owner]
-            share_kept = float(kept.mean())
-            bad = float(violation[kept].mean()) if kept.any() else 1.0
             trial.update(rings=rings, rings_kept=int(ring_ok.sum()), kept_share=share_kept, violation=bad,
                          merit=share_kept - 10.0 * bad)
             if share_kept < min_rings:
@@ -270,14 +262,23 @@ def search_rotation(judge: Judge, surface, additions, *, max_axis_residual: floa
     return (direction, point), report
 
 
-def ring_share(judge: Judge, surface, direction: np.ndarray, point: np.ndarray, spacing: float) -> float:
-    """Share of a coarse sweep (four times the spacing) on rings that agree with the scan: a cheap
-    first look before the axis is refined."""
-    profile, profile_normals, _ = profile_of(surface.smooth, surface.normals, direction, point, 2.0 * spacing)
-    swept, swept_normals, owner = sweep(profile, profile_normals, direction, point, 4.0 * spacing)
+def judge_rings(judge: Judge, profile: np.ndarray, profile_normals: np.ndarray, direction: np.ndarray,
+                point: np.ndarray, step: float) -> tuple[np.ndarray, float, float]:
+    """Sweep a profile every ``step`` and judge it ring by ring: which rings (k,) agree with the scan
+    (``RING_AGREEMENT`` of their testable points land on it with agreeing normals), the share of
+    the swept points on those rings, and their mean violation."""
+    swept, swept_normals, owner = sweep(profile, profile_normals, direction, point, step)
     kind, agree, violation = judge.classify(swept, swept_normals)
     rings = len(profile)
     testable = np.bincount(owner, weights=(kind == SURFACE), minlength=rings) + np.bincount(
         owner, weights=violation, minlength=rings)
     ring_ok = np.bincount(owner, weights=agree, minlength=rings) >= RING_AGREEMENT * np.maximum(testable, 1e-12)
-    return float(ring_ok[owner].mean())
+    kept = ring_ok[owner]
+    return ring_ok, float(kept.mean()), float(violation[kept].mean()) if kept.any() else 1.0
+
+
+def ring_share(judge: Judge, surface, direction: np.ndarray, point: np.ndarray, spacing: float) -> float:
+    """Share of a coarse sweep (four times the spacing) on rings that agree with the scan: a cheap
+    first look before the axis is refined."""
+    profile, profile_normals, _ = profile_of(surface.smooth, surface.normals, direction, point, 2.0 * spacing)
+    return judge_rings(judge, profile, profile_normals, direction, point, 4.0 * spacing)[1]
