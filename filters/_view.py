@@ -13,6 +13,8 @@ from scipy import ndimage
 
 #: Classes of a query point, as returned by :meth:`DepthView.classify`.
 SURFACE, HIDDEN, FREE, OUTSIDE = 0, 1, 2, 3
+#: Widest view imaged (tan of 75 degrees off the optical axis) and largest image side, in pixels.
+MAX_TAN, MAX_PIXELS = 3.73, 2000
 
 
 class DepthView:
@@ -32,14 +34,26 @@ class DepthView:
         self.viewpoint = np.asarray(viewpoint, dtype=np.float64)
         offsets = points - self.viewpoint
         ranges = np.linalg.norm(offsets, axis=1)
+        seen = ranges > 1e-12 * max(float(ranges.max(initial=0.0)), 1e-300)  # a point at the camera is not imaged
+        if not seen.any():
+            raise ValueError("every point is at the viewpoint")
+        points, normals, offsets, ranges = points[seen], normals[seen], offsets[seen], ranges[seen]
         axis = (offsets / ranges[:, None]).mean(axis=0)
+        if np.linalg.norm(axis) < 0.5:  # one pinhole image cannot hold them
+            raise ValueError("the points surround the viewpoint (more than a half sphere of directions)")
         axis /= np.linalg.norm(axis)
         helper = np.eye(3)[np.argmin(np.abs(axis))]
         first = np.cross(axis, helper)
         first /= np.linalg.norm(first)
         self.basis = np.stack([first, np.cross(axis, first), axis])  # rows: image u, image v, optical axis
         self.pixel = max(spacing / float(np.median(ranges)), 1e-12)  # one point per pixel, in tan units
-        uv = self._project(points)[0]
+        uv, _, ahead = self._project(points)
+        ahead &= np.all(np.abs(uv) <= MAX_TAN, axis=1)  # within 75 degrees of the optical axis
+        if not ahead.any():
+            raise ValueError("no point in front of the viewpoint")
+        points, normals, ranges, uv = points[ahead], normals[ahead], ranges[ahead], uv[ahead]
+        # a scan's own resolution, unless that makes a huge image (a wide, sparse cloud)
+        self.pixel = max(self.pixel, float(np.ptp(uv, axis=0).max()) / MAX_PIXELS)
         margin = 4
         self.origin = uv.min(axis=0) - margin * self.pixel
         self.shape = tuple((np.ceil((uv.max(axis=0) - self.origin) / self.pixel).astype(int) + margin + 1))

@@ -128,7 +128,10 @@ def symmetry_complete(
     if not spacing > 0:
         return _unchanged(cloud, "all points coincide: nothing to mirror", warnings)
     depth_slack = max(tolerance * spacing, 3.0 * surface.noise)
-    view = DepthView(points, surface.normals, viewpoint, spacing, depth_slack)
+    try:
+        view = DepthView(points, surface.normals, viewpoint, spacing, depth_slack)
+    except ValueError as error:
+        return _unchanged(cloud, f"{error}: no view to judge a symmetry against", warnings)
     if not silhouette_free:
         view.ignore_silhouette()
     support_plane = _oriented_support(cloud.meta.get("support_plane"), points)

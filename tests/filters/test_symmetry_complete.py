@@ -113,10 +113,21 @@ def test_deterministic():
     np.testing.assert_array_equal(runs[0].points, runs[1].points)
 
 
-@pytest.mark.parametrize("points", [np.zeros((0, 3)), np.zeros((5, 3)), np.zeros((100, 3))])
-def test_degenerate_input_is_returned_with_a_reason(points):
-    done = symmetry_complete(Cloud(points, viewpoint=np.ones(3)), plane_layer=False)
+def _sphere(n=2000):
+    directions = np.random.default_rng(0).normal(size=(n, 3))
+    return 2.0 * directions / np.linalg.norm(directions, axis=1, keepdims=True)
+
+
+@pytest.mark.parametrize("points, viewpoint", [
+    (np.zeros((0, 3)), np.ones(3)), (np.zeros((5, 3)), np.ones(3)), (np.zeros((100, 3)), np.ones(3)),
+    (np.c_[np.linspace(0, 1, 300), np.zeros((300, 2))], np.zeros(3)),  # a line through the camera
+    (_sphere(), np.zeros(3)),  # points all around the camera: no pinhole image holds them
+    (np.c_[np.random.default_rng(1).random((3000, 2)) * 100 - 50, np.ones(3000)], np.zeros(3)),  # +-88 degrees
+], ids=["empty", "five", "coincident", "line-through-camera", "around-camera", "very-wide"])
+def test_degenerate_input_is_returned_with_a_reason(points, viewpoint):
+    done = symmetry_complete(Cloud(points, viewpoint=viewpoint), plane_layer=False)
     assert len(done) == len(points) and done.meta["report"]["warnings"]
+    assert done.meta["symmetry_planes"] == []
 
 
 def test_docstring_example():
