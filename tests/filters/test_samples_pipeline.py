@@ -143,3 +143,30 @@ def test_plane_bisectors_propose_the_mirror_between_two_observed_faces():
                 and abs(c["normal"][2]) < 0.02]
     assert diagonal, "the bisector of the +x and +y faces (x = y) should be a candidate"
     assert any(c["accepted"] for c in diagonal)
+
+
+@pytest.fixture(scope="module")
+def table_run():
+    return _stages("symfilter-table", "scenes/tabletop")
+
+
+def test_table_chain_completes_each_object_on_its_own(table_run, golden):
+    outputs, entries = table_run
+    final = outputs[-1]
+    objects = [c for c in final if c.role == "object"]
+    assert len(objects) == 3 and all(c.attrs["synthesized"].any() for c in objects)
+    assert all(len(np.unique(c.attrs["object"])) == 1 for c in objects)  # nothing mirrored across objects
+    kept = [(len(x["accepted"]), bool(x["rotation"].get("accepted"))) for x in entries[-1]["explain"]]
+    assert all(planes or axis for planes, axis in kept)
+    coarse = [voxelize(c, voxel_size=rel(0.02)) for c in final]  # a small golden; counts below cover every point
+    golden.check("samples/symfilter-table/tabletop", coarse, rel_tol=TOL, geometry=True,
+                 extra={"points": [len(c) for c in final]})
+
+
+def test_table_golden_can_fail(table_run, golden):
+    final = table_run[0][-1]
+    coarse = [voxelize(c, voxel_size=rel(0.02)) for c in final]
+    moved = [c.replace(points=c.points + [0.01, 0.0, 0.0]) for c in coarse]
+    with pytest.raises(AssertionError):
+        golden.compare("samples/symfilter-table/tabletop", moved, rel_tol=TOL, geometry=True,
+                       extra={"points": [len(c) for c in final]})
