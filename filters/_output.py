@@ -74,9 +74,26 @@ def with_added(cloud: Cloud, additions: Additions, work: np.ndarray, work_normal
     attrs["mirror"] = np.r_[np.full(len(cloud), -1, np.int32), additions.mirror]
     observed_normals = cloud.normals
     if observed_normals is None:  # the judged subset's fitted normals, spread to every point of its stride
-        observed_normals = work_normals[np.minimum(np.arange(len(cloud)) // max(1, work[1] - work[0] if len(work) > 1 else 1),
-                                                   len(work) - 1)]
+        stride = int(work[1] - work[0]) if len(work) > 1 else 1
+        observed_normals = work_normals[np.minimum(np.arange(len(cloud)) // stride, len(work) - 1)]
     colors = None if cloud.colors is None else np.vstack([cloud.colors, cloud.colors[source]])
     return cloud.replace(points=np.vstack([cloud.points, additions.points]),
                          normals=np.vstack([observed_normals, additions.normals]), colors=colors, faces=None,
                          attrs=attrs)
+
+
+def plane_quads(cloud: Cloud, normals: np.ndarray, offsets: np.ndarray) -> Cloud:
+    """One square (2 triangles) per plane, centred at the centroid's projection, side = diagonal."""
+    centroid = cloud.points.mean(axis=0)
+    centres = centroid - (normals @ centroid + offsets)[:, None] * normals
+    least = np.eye(3)[np.argmin(np.abs(normals), axis=1)]
+    u = np.cross(normals, least)
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    w = np.cross(normals, u)
+    half = 0.5 * cloud.bbox_diagonal
+    signs = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=np.float64)
+    vertices = centres[:, None] + half * (signs[None, :, :1] * u[:, None] + signs[None, :, 1:] * w[:, None])
+    faces = (np.arange(len(normals)) * 4)[:, None, None] + np.array([[0, 1, 2], [0, 2, 3]])
+    return Cloud(vertices.reshape(-1, 3), normals=np.repeat(normals, 4, axis=0), faces=faces.reshape(-1, 3),
+                 attrs={"mirror": np.repeat(np.arange(len(normals), dtype=np.int32), 4)},
+                 name=f"{cloud.name}-mirrors", role="aux", viewpoint=cloud.viewpoint)

@@ -10,6 +10,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from symfilter.filters._output import plane_quads
 from symfilter.filters.voxelize import voxelize
 from symfilter.plugin import Cloud, Length, Param, register
 
@@ -245,7 +246,7 @@ def mirror_complete(
         report["warnings"] = warnings
     result = result.replace(name=cloud.name, meta={**cloud.meta, "symmetry_planes": planes, "report": report})
     if plane_layer and planes:
-        return [result, _plane_quads(result, normals_c[accepted], offsets_c[accepted])]
+        return [result, plane_quads(result, normals_c[accepted], offsets_c[accepted])]
     return result
 
 
@@ -453,20 +454,3 @@ def _footprint(cloud: Cloud, plane: np.ndarray) -> Cloud:
              "mirror": np.full(len(cloud), -1, dtype=np.int32)}
     normals = None if cloud.normals is None else np.tile(down, (len(cloud), 1))
     return cloud.replace(points=cloud.points - signed[:, None] * normal, normals=normals, attrs=attrs)
-
-
-def _plane_quads(cloud: Cloud, normals: np.ndarray, offsets: np.ndarray) -> Cloud:
-    """One square (2 triangles) per plane, centred at the centroid's projection, side = diagonal."""
-    centroid = cloud.points.mean(axis=0)
-    centres = centroid - (normals @ centroid + offsets)[:, None] * normals
-    least = np.eye(3)[np.argmin(np.abs(normals), axis=1)]
-    u = np.cross(normals, least)
-    u /= np.linalg.norm(u, axis=1, keepdims=True)
-    w = np.cross(normals, u)
-    half = 0.5 * cloud.bbox_diagonal
-    signs = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=np.float64)
-    vertices = centres[:, None] + half * (signs[None, :, :1] * u[:, None] + signs[None, :, 1:] * w[:, None])
-    faces = (np.arange(len(normals)) * 4)[:, None, None] + np.array([[0, 1, 2], [0, 2, 3]])
-    return Cloud(vertices.reshape(-1, 3), normals=np.repeat(normals, 4, axis=0), faces=faces.reshape(-1, 3),
-                 attrs={"mirror": np.repeat(np.arange(len(normals), dtype=np.int32), 4)},
-                 name=f"{cloud.name}-mirrors", role="aux", viewpoint=cloud.viewpoint)

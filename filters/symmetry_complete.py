@@ -8,12 +8,11 @@ from typing import Annotated
 import numpy as np
 
 from symfilter.filters._evidence import Judge
-from symfilter.filters._output import Additions, footprint, with_added
+from symfilter.filters._output import Additions, footprint, plane_quads, with_added
 from symfilter.filters._planes import FINE_PROBE, candidate_directions, search_planes
 from symfilter.filters._rotation import search_rotation
 from symfilter.filters._surface import fit_surface
 from symfilter.filters._view import DepthView
-from symfilter.filters.mirror_complete import _plane_quads
 from symfilter.plugin import Cloud, Param, register
 
 #: Points judged at most (a fixed-stride subset of larger scans).
@@ -173,7 +172,7 @@ def symmetry_complete(
         meta["rotation_axis"] = {"direction": rotation_axis[0].tolist(), "point": rotation_axis[1].tolist()}
     result = result.replace(meta=meta)
     if plane_layer and planes:
-        return [result, _plane_quads(result, np.array([n for n, _ in accepted]), np.array([d for _, d in accepted]))]
+        return [result, plane_quads(result, np.array([n for n, _ in accepted]), np.array([d for _, d in accepted]))]
     return result
 
 
