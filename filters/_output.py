@@ -7,6 +7,7 @@ import numpy as np
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
+from symfilter.filters._surface import perpendicular_basis
 from symfilter.plugin import Cloud
 
 
@@ -47,10 +48,7 @@ def footprint(points: np.ndarray, plane: np.ndarray, spacing: float) -> np.ndarr
     """Points (m, 3) on the support plane every ``spacing`` under the completed object's filled
     outline (what stands on a table covers the table inside its base)."""
     normal, offset = plane[:3], plane[3]
-    helper = np.eye(3)[np.argmin(np.abs(normal))]
-    first = np.cross(normal, helper)
-    first /= np.linalg.norm(first)
-    second = np.cross(normal, first)
+    first, second = perpendicular_basis(normal)
     flat = np.c_[points @ first, points @ second]
     low = flat.min(axis=0)
     cells = np.floor((flat - low) / spacing).astype(np.int64)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from symfilter.filters._evidence import Evidence, Judge
+from symfilter.filters._surface import perpendicular_basis
 from symfilter.filters._view import HIDDEN
 
 #: Mirrored points classified per batch (candidates x probe points), to bound memory.
@@ -87,10 +88,7 @@ def unique_directions(directions: np.ndarray, min_angle_deg: float = 3.0) -> np.
 
 def perpendicular_fan(axis: np.ndarray, step_deg: float) -> np.ndarray:
     """Unit vectors perpendicular to ``axis`` every ``step_deg`` over half a turn."""
-    helper = np.eye(3)[np.argmin(np.abs(axis))]
-    first = np.cross(axis, helper)
-    first /= np.linalg.norm(first)
-    second = np.cross(axis, first)
+    first, second = perpendicular_basis(axis)
     angles = np.radians(np.arange(0.0, 180.0, step_deg))
     return np.cos(angles)[:, None] * first + np.sin(angles)[:, None] * second
 
@@ -117,10 +115,7 @@ def refine_plane(judge: Judge, probe: np.ndarray, probe_normals: np.ndarray, nor
         min_improvement = 1.0 / len(probe)
     moves = np.array([[0, 0, 0], [1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=float)
     for _ in range(rounds):
-        helper = np.eye(3)[np.argmin(np.abs(normal))]
-        first = np.cross(normal, helper)
-        first /= np.linalg.norm(first)
-        second = np.cross(normal, first)
+        first, second = perpendicular_basis(normal)
         centre = -offset * normal + (probe.mean(axis=0) @ first) * first + (probe.mean(axis=0) @ second) * second
         normals = normal + angle * (moves[:, :1] * first + moves[:, 1:2] * second)
         normals /= np.linalg.norm(normals, axis=1, keepdims=True)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from symfilter.filters._evidence import Judge
+from symfilter.filters._surface import perpendicular_basis
 from symfilter.filters._view import HIDDEN, SURFACE
 
 #: Profile cell of a rotation, in point spacings.
@@ -14,6 +15,7 @@ PROFILE_CELL = 1.0
 AXIS_PROBE = 500
 #: A swept ring is kept when this share of its testable points lands on the scan with agreeing normals.
 RING_AGREEMENT = 0.7
+
 
 def fit_rotation_axis(points: np.ndarray, normals: np.ndarray, rounds: int = 3,
                       max_residual: float = 0.25) -> tuple[np.ndarray, np.ndarray, float] | None:
@@ -79,17 +81,13 @@ def axis_point(points: np.ndarray, normals: np.ndarray, direction: np.ndarray, p
         steep &= use
     if steep.sum() < 20:
         return point
-    helper = np.eye(3)[np.argmin(np.abs(direction))]
-    first = np.cross(direction, helper)
-    first /= np.linalg.norm(first)
-    second = np.cross(direction, first)
+    first, second = perpendicular_basis(direction)
     flat = np.c_[points[steep] @ first, points[steep] @ second]
     flat_normals = np.c_[across[steep] @ first, across[steep] @ second] / length[steep, None]
     perpendicular = np.c_[-flat_normals[:, 1], flat_normals[:, 0]]
     rhs = np.einsum("ij,ij->i", perpendicular, flat)
     solution = np.linalg.lstsq(perpendicular, rhs, rcond=None)[0]
     return solution[0] * first + solution[1] * second + (point @ direction) * direction
-
 
 
 def profile_of(points: np.ndarray, normals: np.ndarray, direction: np.ndarray, point: np.ndarray,
@@ -115,10 +113,7 @@ def sweep(profile: np.ndarray, profile_normals: np.ndarray, direction: np.ndarra
           spacing: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Points (m, 3), normals (m, 3) and profile index (m,) of the surface of revolution of a profile,
     every ``spacing`` along each circle."""
-    helper = np.eye(3)[np.argmin(np.abs(direction))]
-    first = np.cross(direction, helper)
-    first /= np.linalg.norm(first)
-    second = np.cross(direction, first)
+    first, second = perpendicular_basis(direction)
     counts = np.maximum(1, np.ceil(2 * np.pi * profile[:, 1] / spacing)).astype(np.int64)
     owner = np.repeat(np.arange(len(profile)), counts)
     starts = np.cumsum(counts) - counts
@@ -149,10 +144,7 @@ def refine_rotation_axis(points: np.ndarray, normals: np.ndarray, tree, observed
     normal agrees (> 0.8); ``points`` (n, 3) and ``normals`` (n, 3) are the ones turned.
     """
     for _ in range(iterations):
-        helper = np.eye(3)[np.argmin(np.abs(direction))]
-        first = np.cross(direction, helper)
-        first /= np.linalg.norm(first)
-        second = np.cross(direction, first)
+        first, second = perpendicular_basis(direction)
         residuals, jacobians = [], []
         for angle in np.radians(angles_deg):  # a handful of angles; each vectorized over the points
             turned = _rotate(points, direction, point, angle)

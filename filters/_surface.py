@@ -53,3 +53,11 @@ def fit_surface(points: np.ndarray, viewpoint: np.ndarray, neighbours: int = 16)
     smooth = points - offset[:, None] * normals
     noise = float(np.median(np.sqrt(np.maximum(eigenvalues[:, 0], 0.0))))
     return Surface(points, normals, smooth, spacing, noise, tree)
+
+
+def perpendicular_basis(vector: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors (3,), (3,) that make a right-handed orthonormal frame with the unit ``vector`` (3,)."""
+    helper = np.eye(3)[np.argmin(np.abs(vector))]
+    first = np.cross(vector, helper)
+    first /= np.linalg.norm(first)
+    return first, np.cross(vector, first)

@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
+from symfilter.filters._surface import perpendicular_basis
+
 #: Classes of a query point, as returned by :meth:`DepthView.classify`.
 SURFACE, HIDDEN, FREE, OUTSIDE = 0, 1, 2, 3
 #: Widest view imaged (tan of 75 degrees off the optical axis) and largest image side, in pixels.
@@ -42,12 +44,9 @@ class DepthView:
         if np.linalg.norm(axis) < 0.5:  # one pinhole image cannot hold them
             raise ValueError("the points surround the viewpoint (more than a half sphere of directions)")
         axis /= np.linalg.norm(axis)
-        helper = np.eye(3)[np.argmin(np.abs(axis))]
-        first = np.cross(axis, helper)
-        first /= np.linalg.norm(first)
-        self.basis = np.stack([first, np.cross(axis, first), axis])  # rows: image u, image v, optical axis
+        self.basis = np.stack([*perpendicular_basis(axis), axis])  # rows: image u, image v, optical axis
         self.pixel = max(spacing / float(np.median(ranges)), 1e-12)  # one point per pixel, in tan units
-        uv, _, ahead = self._project(points)
+        _, uv, ahead = self._project(points)
         ahead &= np.all(np.abs(uv) <= MAX_TAN, axis=1)  # within 75 degrees of the optical axis
         if not ahead.any():
             raise ValueError("no point in front of the viewpoint")
@@ -84,12 +83,12 @@ class DepthView:
         self.outside_penalty = np.zeros_like(self.outside_penalty)
 
     def _project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Image coordinates (m, 2) in tan units, range (m,), and in-front flags (m,)."""
+        """Camera-frame coordinates (m, 3), image coordinates (m, 2) in tan units, in-front flags (m,)."""
         local = (points - self.viewpoint) @ self.basis.T
         depth = local[:, 2]
         ahead = depth > 1e-12
         uv = local[:, :2] / np.where(ahead, depth, 1.0)[:, None]
-        return uv, np.linalg.norm(local, axis=1), ahead
+        return local, uv, ahead
 
     def _cells(self, uv: np.ndarray) -> np.ndarray:
         return np.floor((uv - self.origin) / self.pixel).astype(np.int64)
@@ -106,11 +105,8 @@ class DepthView:
         violation grows from 0 to 1 over one ``tolerance`` in front of the surface, and over
         ``outside_pixels`` off the silhouette, so that scores vary smoothly with a hypothesis.
         """
-        local = (points - self.viewpoint) @ self.basis.T
-        depth = local[:, 2]
-        ahead = depth > 1e-12
-        uv = local[:, :2] / np.where(ahead, depth, 1.0)[:, None]
-        cells = np.floor((uv - self.origin) / self.pixel).astype(np.int64)
+        local, uv, ahead = self._project(points)
+        cells = self._cells(uv)
         inside = ahead & (cells[:, 0] >= 0) & (cells[:, 0] < self.shape[0]) & (cells[:, 1] >= 0) & (cells[:, 1] < self.shape[1])
         flat = np.where(inside, cells[:, 0] * self.shape[1] + cells[:, 1], 0)
         ranges = np.sqrt(np.einsum("ij,ij->i", local, local))

@@ -8,6 +8,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from symfilter.filters._surface import perpendicular_basis
 from symfilter.plugin import Cloud, Length, Param, register, rel
 
 
@@ -232,10 +233,7 @@ def _reattach(points: np.ndarray, signed: np.ndarray, on_plane: np.ndarray, inde
     candidates = np.flatnonzero(table & (signed > band))
     if not len(candidates):
         return 0
-    helper = np.eye(3)[np.argmin(np.abs(plane[:3]))]
-    first = np.cross(plane[:3], helper)
-    first /= np.linalg.norm(first)
-    second = np.cross(plane[:3], first)
+    first, second = perpendicular_basis(plane[:3])
     owners = np.flatnonzero(index >= 0)
     sample = points[owners[:: max(1, len(owners) // 2000)]]
     spacing = float(np.median(cKDTree(sample).query(sample, k=2)[0][:, 1])) if len(sample) > 1 else tolerance
