@@ -47,11 +47,7 @@ def fit_rotation_axis(points: np.ndarray, normals: np.ndarray, rounds: int = 3,
         direction = vectors[:, 0]
         moment = -np.linalg.solve(c, b.T @ direction)
         point = np.cross(direction, moment)  # closest point of the axis to the centroid (|direction| = 1)
-        radial = local - point
-        tangent = np.cross(direction, radial)
-        length = np.linalg.norm(tangent, axis=1)
-        residual = np.abs(np.einsum("ij,ij->i", normals, tangent)) / np.maximum(length, 1e-12)
-        residual[length < 1e-9] = 0.0
+        residual = axis_residual(local, normals, direction, point, on_axis=1e-9)
         result = (direction, centre + point * scale, float(np.median(residual[use])))
         use = residual < max_residual
     if result is None:
@@ -60,12 +56,14 @@ def fit_rotation_axis(points: np.ndarray, normals: np.ndarray, rounds: int = 3,
     return direction, axis_point(points, normals, direction, point, use), residual_median
 
 
-def axis_residual(points: np.ndarray, normals: np.ndarray, direction: np.ndarray, point: np.ndarray) -> np.ndarray:
-    """(n,) sine of the angle between each normal and the plane through the axis and its point."""
+def axis_residual(points: np.ndarray, normals: np.ndarray, direction: np.ndarray, point: np.ndarray,
+                  on_axis: float = 1e-12) -> np.ndarray:
+    """(n,) sine of the angle between each normal and the plane through the axis and its point
+    (0 for points within ``on_axis`` of the axis, where that plane is undefined)."""
     tangent = np.cross(direction, points - point)
     length = np.linalg.norm(tangent, axis=1)
     residual = np.abs(np.einsum("ij,ij->i", normals, tangent)) / np.maximum(length, 1e-12)
-    residual[length < 1e-12] = 0.0
+    residual[length < on_axis] = 0.0
     return residual
 
 
