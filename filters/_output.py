@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 from scipy import ndimage
-from scipy.spatial import cKDTree
+from scipy.spatial import Delaunay, QhullError, cKDTree
 
 from symfilter.filters._surface import perpendicular_basis
 from symfilter.plugin import Cloud
@@ -44,9 +44,10 @@ class Additions:
         self.mirror, self.source = self.mirror[:keep], self.source[:keep]
 
 
-def footprint(points: np.ndarray, plane: np.ndarray, spacing: float) -> np.ndarray:
-    """Points (m, 3) on the support plane every ``spacing`` under the completed object's filled
-    outline (what stands on a table covers the table inside its base)."""
+def footprint(points: np.ndarray, plane: np.ndarray, spacing: float, band: float) -> np.ndarray:
+    """Points (m, 3) on the support plane every ``spacing`` under the completed object where it can
+    stand: inside its filled outline and inside the convex hull of where it touches the plane (its
+    points within ``band`` of its lowest). A can's base is a disc, a ball's a dot, a box's its bottom face."""
     normal, offset = plane[:3], plane[3]
     first, second = perpendicular_basis(normal)
     flat = np.c_[points @ first, points @ second]
@@ -57,6 +58,13 @@ def footprint(points: np.ndarray, plane: np.ndarray, spacing: float) -> np.ndarr
     grid = ndimage.binary_fill_holes(ndimage.binary_closing(np.pad(grid, 2), iterations=2))[2:-2, 2:-2] | grid
     i, j = np.nonzero(grid)
     uv = low + (np.c_[i, j] + 0.5) * spacing
+    heights = points @ normal + offset
+    touching = flat[heights <= max(heights.min(), 0.0) + band]  # separate keeps a plane-thick gap
+    try:  # a hull needs three points off one line; fewer touch nothing worth filling
+        inside = Delaunay(touching).find_simplex(uv, tol=0.5 * spacing / max(np.ptp(touching), spacing)) >= 0
+    except (QhullError, ValueError, IndexError):
+        inside = np.zeros(len(uv), dtype=bool)
+    uv = uv[inside]
     return uv[:, :1] * first + uv[:, 1:] * second - offset * normal
 
 

@@ -19,6 +19,9 @@ OFFSETS = 16
 FACE_STICKINESS = 0.02
 #: A violation costs this many supports in a plane's score.
 VIOLATION_WEIGHT = 4.0
+#: Least angle between two kept mirror planes: two parallel mirrors compose to a translation, which
+#: no bounded object has (a finite object's mirrors all meet at its centre, at angles of 180/k deg).
+MIN_PLANE_ANGLE_DEG = 20.0
 
 
 def reflect(points: np.ndarray, normals: np.ndarray, offsets: np.ndarray) -> np.ndarray:
@@ -184,8 +187,9 @@ def search_planes(judge: Judge, surface, additions, candidates: np.ndarray, exac
             entry["rejected_because"] = f"consistency {evidence.consistency[rank]:.3f} < min_consistency {min_consistency}"
         elif len(accepted) >= max_planes:
             entry["rejected_because"] = f"max_planes {max_planes} reached"
-        elif any(plane_difference(normal, offset, v, d, diagonal) < 0.02 for v, d in accepted):
-            entry["rejected_because"] = "duplicate of a kept plane"
+        elif any(abs(normal @ v) > np.cos(np.radians(MIN_PLANE_ANGLE_DEG)) for v, _ in accepted):
+            entry["rejected_because"] = (f"within {MIN_PLANE_ANGLE_DEG:g} deg of a kept plane (parallel mirrors "
+                                         "would make the object infinite)")
         else:
             # planes compose with each other (a box's octants), not with the rotation: its sweep is whole
             from_planes = additions.mirror >= 0

@@ -155,7 +155,7 @@ def symmetry_complete(
 
     footprint_points = 0
     if fill_bottom and support_plane is not None and (accepted or rotation_axis is not None):
-        bottom = footprint(np.vstack([points, additions.points]), support_plane, spacing)
+        bottom = footprint(np.vstack([points, additions.points]), support_plane, spacing, depth_slack)
         footprint_points = additions.add(bottom, np.tile(-support_plane[:3], (len(bottom), 1)), -2, np.full(len(bottom), -1))
     report["footprint_points"] = footprint_points
     if not accepted and rotation_axis is None:

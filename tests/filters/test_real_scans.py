@@ -33,3 +33,22 @@ def test_scene_chain_completes_a_real_kinect_scene(shared_data):
     objects = [layer for layer in doc.layers if layer.role == "object"]
     assert len(objects) == 2 and all(len(layer) > 0 for layer in objects)
     assert all("seconds" in e for e in entries)
+
+
+def test_no_parallel_mirror_planes_on_a_real_apple(shared_data, tmp_path):
+    """The benchmark's view 0 of YCB's apple once kept three planes 2-5 deg apart (parallel mirrors:
+    impossible for a bounded object) and mirrored the swept apple 5-7 mm off its surface."""
+    from benchmarks.cases import find_objects, make_cases, prepare_case
+    from symfilter.filters import symmetry_complete
+    from symfilter.filters._planes import MIN_PLANE_ANGLE_DEG
+    from symfilter.plugin import Cloud
+
+    objects, _ = find_objects(["013_apple"], shared=shared_data / "meshes", note=lambda _: None)
+    case = make_cases(objects, views=[0], conditions=["clean"])[0]
+    with np.load(prepare_case(case, str(tmp_path))["file"]) as data:
+        points = data["points"][data["labels"] == 0]
+    done = symmetry_complete(Cloud(points, viewpoint=np.zeros(3)), plane_layer=False)
+    normals = np.array([p["normal"] for p in done.meta["symmetry_planes"]]).reshape(-1, 3)
+    cosines = np.abs(normals @ normals.T)[np.triu_indices(len(normals), k=1)]
+    assert np.all(cosines < np.cos(np.radians(MIN_PLANE_ANGLE_DEG)))
+    assert any("of a kept plane" in e.get("rejected_because", "") for e in done.meta["report"]["planes"])

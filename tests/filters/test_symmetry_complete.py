@@ -106,6 +106,22 @@ def test_support_plane_closes_the_bottom():
     assert np.all(np.abs(footprint[:, 2]) < 1e-9)
 
 
+def test_footprint_covers_only_where_the_object_touches():
+    from symfilter.filters._output import footprint
+
+    spacing, plane = 0.002, np.array([0.0, 0.0, 1.0, 0.0])
+    box = sample_surface(*box_mesh((0.1, 0.1, 0.1)), 20000, seed=1)
+    under_box = footprint(box, plane, spacing, 2 * spacing)
+    assert len(under_box) > 0.8 * (0.1 / spacing) ** 2  # the whole bottom face
+    assert np.all((under_box[:, :2] > -spacing) & (under_box[:, :2] < 0.1 + spacing))
+    directions = np.random.default_rng(0).normal(size=(20000, 3))
+    ball = 0.05 * directions / np.linalg.norm(directions, axis=1, keepdims=True) + [0, 0, 0.05]
+    under_ball = footprint(ball, plane, spacing, 2 * spacing)  # measured: 290 points, radius 19 mm
+    assert len(under_ball) < 0.2 * np.pi * (0.05 / spacing) ** 2  # the cap within 4 mm, not the 50 mm shadow
+    assert np.all(np.linalg.norm(under_ball[:, :2], axis=1) < 0.022)
+    assert len(footprint(box + [0, 0, 0.05], plane, spacing, 2 * spacing)) > 0  # a gap left by separate
+
+
 def test_deterministic():
     v, f = box_mesh()
     scan = scan_mesh(v, f, distance=0.9, azimuth_deg=30, elevation_deg=35, noise="kinect", seed=5)
