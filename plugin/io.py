@@ -1,11 +1,21 @@
 # SPDX-License-Identifier: BSD-3-Clause
-"""Reading scans (PLY, PCD, XYZ, PTS, OBJ, OFF, STL, E57, ...) and writing PLY, atomically."""
+"""Reading scans (PLY, PCD, XYZ, PTS, OBJ, OFF, STL, E57, ...) and writing PLY, atomically.
+
+Readers are strict: a header that disagrees with its data (PLY element counts, PCD ``POINTS``,
+``WIDTH * HEIGHT`` and data size, a binary STL's triangle count), a non-numeric text value
+(``abc``, ``1_0``), or a coordinate beyond ``MAX_COORDINATE`` (1e9 model units) is refused with a
+one-line :class:`ScanError`. pymeshlab loads run with the working directory restored (its
+loaders change it on a failed load).
+"""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
+import stat
 import tempfile
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +29,9 @@ KNOWN_EXTENSIONS = {".ply"} | OPEN3D_EXTENSIONS | MESHLAB_EXTENSIONS
 
 DEFAULT_MAX_FILE_MB = 2048.0
 DEFAULT_MAX_POINTS = 50_000_000
+#: largest absolute coordinate accepted, in model units: beyond it float64 lengths lose the
+#: precision the filters need (1e9 m with 1e-6 relative spacing is already 1 km)
+MAX_COORDINATE = 1e9
 
 _VIEWPOINT_COMMENT = "symfilter viewpoint"
 
@@ -41,8 +54,12 @@ def load_scan(path: str | os.PathLike, *, max_file_mb: float = DEFAULT_MAX_FILE_
     """
     path = Path(path)
     suffix = path.suffix.lower()
-    if not path.is_file():
-        raise ScanError("no such file")
+    try:
+        mode = path.stat().st_mode
+    except OSError:
+        raise ScanError("no such file") from None
+    if not stat.S_ISREG(mode):
+        raise ScanError(f"not a regular file ({_file_kind(mode)})")
     if suffix not in KNOWN_EXTENSIONS:
         raise ScanError(f"unknown format {suffix!r}; known: {' '.join(sorted(KNOWN_EXTENSIONS))}")
     size = path.stat().st_size
@@ -56,15 +73,28 @@ def load_scan(path: str | os.PathLike, *, max_file_mb: float = DEFAULT_MAX_FILE_
         elif suffix == ".pcd":
             cloud = _read_pcd(path)
         elif suffix in OPEN3D_EXTENSIONS:
-            cloud = _read_open3d(path)
+            cloud = _read_text(path)
         else:
             cloud = _read_meshlab(path)
-    except ScanError:
-        raise
+    except ScanError as error:
+        raise ScanError(one_line(str(error))) from None
     except Exception as error:  # corrupt files raise anything; report it on one line
-        message = " ".join(str(error).split()) or type(error).__name__
-        raise ScanError(f"cannot read {suffix[1:].upper()}: {message}") from None
+        raise ScanError(f"cannot read {suffix[1:].upper()}: {one_line(str(error)) or type(error).__name__}") from None
     return _checked(cloud, max_points)
+
+
+def one_line(text: str) -> str:
+    """``text`` on one printable line: whitespace runs become one space, other control characters,
+    stray bytes (surrogate escapes from file names) and the like are written as escapes."""
+    text = " ".join(text.split())
+    text = text.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
+
+
+def _file_kind(mode: int) -> str:
+    kinds = [(stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"),
+             (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket")]
+    return next((name for test, name in kinds if test(mode)), "not a plain file")
 
 
 def _checked(cloud: Cloud, max_points: int) -> Cloud:
@@ -80,15 +110,65 @@ def _checked(cloud: Cloud, max_points: int) -> Cloud:
         cloud = cloud.select(finite).with_meta(dropped_nonfinite=int((~finite).sum()))
     if len(cloud) > max_points:
         raise ScanError(f"{len(cloud)} points, over the {max_points} point limit (--max-points)")
+    largest = float(np.abs(cloud.points).max())
+    if largest > MAX_COORDINATE:
+        raise ScanError(f"a coordinate reaches {largest:.3g}, beyond the ±{MAX_COORDINATE:g} model units "
+                        "symfilter accepts (rescale the scan)")
     if cloud.normals is not None and not np.isfinite(cloud.normals).all():
         cloud = cloud.replace(normals=None)
     return cloud
 
 
+_NUMBER = re.compile(rb"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:nan|inf|infinity)", re.IGNORECASE)
+
+
+def _first_non_number(tokens: list[bytes]) -> bytes | None:
+    """The first token that is not a plain decimal number (Python's float also takes ``1_0``)."""
+    return next((t for t in tokens if not _NUMBER.fullmatch(t)), None)
+
+
+def _data_offset(path: Path, marker: bytes, limit: int = 1 << 16) -> int:
+    """Byte offset just after the header line starting with ``marker`` (``end_header``, ``DATA``)."""
+    with open(path, "rb") as stream:
+        offset = 0
+        for line in iter(lambda: stream.readline(limit), b""):
+            offset += len(line)
+            if line.strip().lower().startswith(marker):
+                return offset
+            if offset > limit:
+                break
+    raise ScanError(f"no {marker.decode()} line in the first {limit} bytes")
+
+
 def _read_ply(path: Path) -> Cloud:
     from plyfile import PlyData
 
-    ply = PlyData.read(str(path))
+    with open(path, "rb") as stream:
+        magic = stream.read(5)
+        if not (magic[:4] == b"ply\n" or magic == b"ply\r\n"):
+            raise ScanError("not a PLY file (no 'ply' magic line)")
+        stream.seek(0)
+        offset = _data_offset(path, b"end_header")
+        text = b"format ascii" in stream.read(offset)
+        if text:  # plyfile closes a text stream it reads; it reads the file from its name instead
+            rows = stream.read().split(b"\n")
+        else:
+            stream.seek(0)
+            ply = PlyData.read(stream, mmap=False)
+            trailing = len(stream.read())
+    if text:
+        ply = PlyData.read(str(path))
+    declared = sum(element.count for element in ply.elements)
+    counts = " + ".join(f"{element.count} {element.name}" for element in ply.elements) or "none"
+    if text:
+        rows = [row for row in rows if row.strip()]
+        if len(rows) != declared:
+            raise ScanError(f"PLY header declares {declared} rows ({counts}) but the data has {len(rows)}")
+        bad = _first_non_number(b" ".join(rows).split())
+        if bad is not None:
+            raise ScanError(f"PLY data holds a non-numeric value {bad.decode('ascii', 'backslashreplace')!r}")
+    elif trailing:
+        raise ScanError(f"PLY has {trailing} bytes after the {declared} rows its header declares ({counts})")
     if "vertex" not in ply:
         raise ScanError("PLY has no vertex element")
     vertex = ply["vertex"].data
@@ -114,6 +194,8 @@ def _read_ply(path: Path) -> Cloud:
         if not all(len(f) == 3 for f in lists):
             raise ScanError("PLY faces must be triangles")
         faces = np.stack(lists).astype(np.int64)
+        if faces.min() < 0 or faces.max() >= len(points):
+            raise ScanError(f"PLY faces index vertices that do not exist (0..{len(points) - 1})")
     viewpoint = _viewpoint_from_comments(ply.comments + list(getattr(ply, "obj_info", [])))
     return Cloud(points, normals=normals, colors=colors, faces=faces, attrs=attrs, name=path.stem,
                  viewpoint=viewpoint)
@@ -123,8 +205,9 @@ def _viewpoint_from_comments(comments: list[str]) -> np.ndarray | None:
     for comment in comments:
         if comment.startswith(_VIEWPOINT_COMMENT):
             values = comment[len(_VIEWPOINT_COMMENT):].split()
-            if len(values) == 3:
+            if len(values) == 3 and _first_non_number([v.encode() for v in values]) is None:
                 return np.array([float(v) for v in values])
+            raise ScanError(f"malformed '{_VIEWPOINT_COMMENT}' comment: {comment!r}")
     return None
 
 
@@ -145,11 +228,66 @@ def read_pcd_header(path: Path) -> dict[str, list[str]]:
     return header
 
 
+def _pcd_int(header: dict[str, list[str]], key: str) -> int:
+    words = header.get(key, [])
+    if len(words) != 1 or not words[0].isascii() or not words[0].isdigit():
+        raise ScanError(f"PCD {key} must be one non-negative integer: {' '.join(words)!r}")
+    return int(words[0])
+
+
+def _check_pcd(path: Path, header: dict[str, list[str]]) -> int:
+    """Check a PCD header against itself and its data; return the declared point count."""
+    fields = header["FIELDS"]
+    sizes, counts = header.get("SIZE", []), header.get("COUNT", ["1"] * len(fields))
+    if not {"x", "y", "z"} <= set(fields):
+        raise ScanError(f"PCD FIELDS has no x y z: {' '.join(fields)!r}")
+    if not len(sizes) == len(counts) == len(header.get("TYPE", [])) == len(fields):
+        raise ScanError("PCD FIELDS, SIZE, TYPE and COUNT differ in length")
+    if not all(w.isascii() and w.isdigit() for w in sizes + counts):
+        raise ScanError("PCD SIZE and COUNT must be integers")
+    declared = _pcd_int(header, "POINTS")
+    width, height = _pcd_int(header, "WIDTH"), _pcd_int(header, "HEIGHT")
+    if width * height != declared:
+        raise ScanError(f"PCD WIDTH x HEIGHT = {width} x {height} = {width * height} but POINTS is {declared}")
+    data = header["DATA"][0].lower() if header["DATA"] else ""
+    offset = _data_offset(path, b"data")
+    body = path.stat().st_size - offset
+    if data == "ascii":
+        with open(path, "rb") as stream:
+            stream.seek(offset)
+            rows = [row for row in stream.read().split(b"\n") if row.strip()]
+        values = sum(int(c) for c in counts)
+        if len(rows) != declared:
+            raise ScanError(f"PCD declares {declared} points but the data has {len(rows)} rows")
+        tokens = b" ".join(rows).split()
+        if len(tokens) != declared * values:
+            raise ScanError(f"PCD rows must hold {values} values each ({' '.join(fields)})")
+        bad = _first_non_number(tokens)
+        if bad is not None:
+            raise ScanError(f"PCD data holds a non-numeric value {bad.decode('ascii', 'backslashreplace')!r}")
+    elif data == "binary":
+        expected = declared * sum(int(s) * int(c) for s, c in zip(sizes, counts))
+        if body != expected:
+            raise ScanError(f"PCD declares {declared} points ({expected} bytes of binary data) but the file "
+                            f"holds {body} bytes of data")
+    elif data == "binary_compressed":
+        with open(path, "rb") as stream:
+            stream.seek(offset)
+            sizes_word = np.frombuffer(stream.read(8).ljust(8, b"\0"), "<u4")
+        expected = declared * sum(int(s) * int(c) for s, c in zip(sizes, counts))
+        if body < 8 or int(sizes_word[0]) > body - 8 or int(sizes_word[1]) != expected:
+            raise ScanError(f"PCD declares {declared} points ({expected} bytes uncompressed) but its compressed "
+                            f"block states {int(sizes_word[1])} bytes from {int(sizes_word[0])} of {max(body - 8, 0)}")
+    else:
+        raise ScanError(f"PCD DATA must be ascii, binary or binary_compressed: {data!r}")
+    return declared
+
+
 def _read_pcd(path: Path) -> Cloud:
     import open3d as o3d
 
     header = read_pcd_header(path)
-    declared = int(header.get("POINTS", ["0"])[0])
+    declared = _check_pcd(path, header)
     # the tensor reader keeps extra fields (mOSD's ground-truth ``label``) that the legacy one drops
     with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
         tensor = o3d.t.io.read_point_cloud(str(path), remove_nan_points=False, remove_infinite_points=False)
@@ -167,31 +305,146 @@ def _read_pcd(path: Path) -> Cloud:
              for key, values in fields.items() if values.ndim == 2 and values.shape[1] == 1}
     viewpoint = header.get("VIEWPOINT")
     # VIEWPOINT tx ty tz qw qx qy qz: the sensor's pose in the cloud's frame
-    position = np.array([float(v) for v in viewpoint[:3]]) if viewpoint and len(viewpoint) == 7 else None
+    position = None
+    if viewpoint:
+        if len(viewpoint) != 7 or _first_non_number([v.encode() for v in viewpoint]) is not None:
+            raise ScanError(f"PCD VIEWPOINT must be 7 numbers: {' '.join(viewpoint)!r}")
+        position = np.array([float(v) for v in viewpoint[:3]])
     return Cloud(points, normals=None if normals is None else normals.astype(np.float64), colors=colors,
                  attrs=attrs, name=path.stem, viewpoint=position)
 
 
-def _open3d_read(path: Path):
-    import open3d as o3d
+def _read_text(path: Path) -> Cloud:
+    """XYZ (``x y z ...``), XYZN (``x y z nx ny nz``), XYZRGB (``x y z r g b``, 0..1) and Leica
+    PTS (a count line, then ``x y z [intensity] [r g b]``, 0..255), read strictly by numpy."""
+    suffix = path.suffix.lower()
+    skip = 1 if suffix == ".pts" else 0
+    if skip:
+        with open(path, "rb") as stream:
+            first = stream.readline(256).strip()
+        if not first.isdigit():
+            raise ScanError(f"PTS must start with a point count line, not {first[:40].decode('ascii', 'backslashreplace')!r}")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # "input contained no data": refused below
+            table = np.loadtxt(path, dtype=np.float64, skiprows=skip, ndmin=2, encoding="latin-1")
+    except ValueError as error:
+        reason = str(error).split("; use `usecols`")[0]
+        raise ScanError(f"{suffix[1:].upper()} rows must hold numbers only: {reason}") from None
+    if table.size == 0 and not skip:
+        raise ScanError("no points in file")
+    width = table.shape[1]
+    wanted = {".xyz": (3, 4, 6, 7, 9), ".xyzn": (6,), ".xyzrgb": (6,), ".pts": (3, 4, 6, 7)}[suffix]
+    if len(table) and width not in wanted:
+        raise ScanError(f"{suffix[1:].upper()} rows have {width} values; expected {' or '.join(map(str, wanted))}")
+    if skip and int(first) != len(table):
+        raise ScanError(f"PTS declares {int(first)} points but the file has {len(table)} rows")
+    normals = colors = None
+    if suffix == ".xyzn":
+        normals = table[:, 3:6]
+    elif suffix == ".xyzrgb":
+        colors = table[:, 3:6]
+    elif suffix == ".pts" and width in (6, 7):
+        colors = table[:, width - 3:] / 255.0
+    if colors is not None and not (np.isfinite(colors).all() and colors.min() >= 0 and colors.max() <= 1):
+        raise ScanError(f"{suffix[1:].upper()} colours must be in {'0..255' if skip else '0..1'}")
+    return Cloud(table[:, :3], normals=normals, colors=colors, name=path.stem)
 
-    # open3d reports read failures as console warnings and an empty cloud; we raise instead
-    with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
-        return o3d.io.read_point_cloud(str(path), remove_nan_points=False, remove_infinite_points=False)
+
+@contextlib.contextmanager
+def kept_cwd():
+    """Restore the working directory afterwards: MeshLab's loaders ``chdir`` into the file's
+    folder and stay there when a load fails."""
+    cwd = os.getcwd()
+    try:
+        yield
+    finally:
+        os.chdir(cwd)
 
 
-def _read_open3d(path: Path) -> Cloud:
-    geometry = _open3d_read(path)
-    if not geometry.has_points():
-        raise ScanError(f"no points read (as {path.suffix[1:]} by open3d)")
-    return Cloud.from_open3d(geometry, name=path.stem)
+def _check_stl(path: Path) -> None:
+    """Refuse STLs that MeshLab's reader (vcg ``ImporterSTL``) would loop on or misread.
+
+    vcg reads a file as binary when its size is 84 + 50 n for the n in its header; otherwise as
+    ASCII, unless a byte above 127 shows it is a damaged binary. A binary file that declares more
+    triangles than it holds of low bytes, or an ASCII file without a line break, never ends.
+    """
+    size = path.stat().st_size
+    with open(path, "rb") as stream:
+        head = stream.read(1084)
+    if size >= 84:
+        triangles = int.from_bytes(head[80:84], "little")
+        if size == 84 + 50 * triangles:
+            if triangles == 0:
+                raise ScanError("binary STL with 0 triangles")
+            return
+    if head.lstrip()[:5].lower() == b"solid" and head.isascii():
+        with open(path, "rb") as stream:
+            text = stream.read()
+        if not text.isascii():
+            raise ScanError("ASCII STL holds non-ASCII bytes")
+        if b"\n" not in text:
+            raise ScanError("ASCII STL has no line break")
+        return
+    if size >= 84:
+        raise ScanError(f"binary STL declares {triangles} triangles ({84 + 50 * triangles} bytes) "
+                        f"but the file has {size} bytes")
+    raise ScanError(f"not an STL file ({size} bytes: neither a binary header nor ASCII 'solid' lines)")
+
+
+def _data_lines(path: Path) -> list[bytes]:
+    with open(path, "rb") as stream:
+        lines = (line.split(b"#", 1)[0].strip() for line in stream.read().split(b"\n"))
+        return [line for line in lines if line]
+
+
+def _check_off(path: Path) -> None:
+    """The counts of an OFF header against its rows, and every value a number (vcg reads ``abc``
+    as 0 and ignores rows beyond the counts)."""
+    lines = _data_lines(path)
+    magic = lines[0].split()[0] if lines else b""
+    if not magic.endswith(b"OFF"):
+        raise ScanError("not an OFF file (no OFF magic word)")
+    words = lines[0].split()[1:] or (lines[1].split() if len(lines) > 1 else [])
+    rows = lines[1:] if len(lines[0].split()) > 1 else lines[2:]
+    if len(words) < 2 or not all(w.isdigit() for w in words[:3]):
+        raise ScanError("OFF header must give vertex, face and edge counts")
+    vertices, faces = int(words[0]), int(words[1])
+    if len(rows) != vertices + faces:
+        raise ScanError(f"OFF header declares {vertices} vertices and {faces} faces "
+                        f"({vertices + faces} rows) but the file has {len(rows)}")
+    bad = _first_non_number(b" ".join(rows).split())
+    if bad is not None:
+        raise ScanError(f"OFF data holds a non-numeric value {bad.decode('ascii', 'backslashreplace')!r}")
+
+
+def _check_obj(path: Path) -> None:
+    """Face indices of an OBJ against its vertex count (vcg drops such faces without a word)."""
+    lines = _data_lines(path)
+    vertices = sum(line.startswith(b"v ") or line.startswith(b"v\t") for line in lines)
+    for line in lines:
+        if line.startswith((b"f ", b"f\t")):
+            for word in line.split()[1:]:
+                index = word.split(b"/", 1)[0]
+                if index.lstrip(b"-").isdigit() and not (1 <= abs(int(index)) <= vertices):
+                    raise ScanError(f"OBJ face uses vertex {int(index)} but the file has {vertices} vertices")
 
 
 def _read_meshlab(path: Path) -> Cloud:
     import pymeshlab
 
+    check = {".stl": _check_stl, ".off": _check_off, ".obj": _check_obj}.get(path.suffix.lower())
+    if check is not None:
+        check(path)
     meshset = pymeshlab.MeshSet()
-    meshset.load_new_mesh(str(path))
+    try:
+        with kept_cwd():
+            meshset.load_new_mesh(os.fsdecode(path.resolve()))
+    except pymeshlab.PyMeshLabException as error:
+        # "Unable to open file: PATH Error encountered while loading file: NAME Error details: WHY"
+        message = str(error)
+        raise ScanError(f"cannot read {path.suffix[1:].upper()}: "
+                        f"{message.split('Error details:', 1)[-1].strip() or message}") from None
     mesh = meshset.current_mesh()
     if mesh.vertex_number() == 0:
         raise ScanError("no points read (pymeshlab loaded 0 vertices)")
