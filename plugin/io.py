@@ -59,7 +59,7 @@ def load_scan(path: str | os.PathLike, *, max_file_mb: float = DEFAULT_MAX_FILE_
     except OSError:
         raise ScanError("no such file") from None
     if not stat.S_ISREG(mode):
-        raise ScanError(f"not a regular file ({_file_kind(mode)})")
+        raise ScanError(f"not a regular file ({file_kind(mode)})")
     if suffix not in KNOWN_EXTENSIONS:
         raise ScanError(f"unknown format {suffix!r}; known: {' '.join(sorted(KNOWN_EXTENSIONS))}")
     size = path.stat().st_size
@@ -83,6 +83,13 @@ def load_scan(path: str | os.PathLike, *, max_file_mb: float = DEFAULT_MAX_FILE_
     return _checked(cloud, max_points)
 
 
+def safe_name(text: str) -> str:
+    """A file name or stem as valid UTF-8 text: bytes that are not UTF-8 (surrogate escapes in
+    ``str`` paths) become ``\\xff`` escapes, so the name can be printed, written into XML and
+    handed to pymeshlab."""
+    return os.fsencode(text).decode("utf-8", "backslashreplace")
+
+
 def one_line(text: str) -> str:
     """``text`` on one printable line: whitespace runs become one space, other control characters,
     stray bytes (surrogate escapes from file names) and the like are written as escapes."""
@@ -91,7 +98,8 @@ def one_line(text: str) -> str:
     return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
 
 
-def _file_kind(mode: int) -> str:
+def file_kind(mode: int) -> str:
+    """What a non-regular file is, for messages: 'a FIFO', 'a folder', ..."""
     kinds = [(stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"),
              (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket")]
     return next((name for test, name in kinds if test(mode)), "not a plain file")
@@ -197,7 +205,7 @@ def _read_ply(path: Path) -> Cloud:
         if faces.min() < 0 or faces.max() >= len(points):
             raise ScanError(f"PLY faces index vertices that do not exist (0..{len(points) - 1})")
     viewpoint = _viewpoint_from_comments(ply.comments + list(getattr(ply, "obj_info", [])))
-    return Cloud(points, normals=normals, colors=colors, faces=faces, attrs=attrs, name=path.stem,
+    return Cloud(points, normals=normals, colors=colors, faces=faces, attrs=attrs, name=safe_name(path.stem),
                  viewpoint=viewpoint)
 
 
@@ -311,7 +319,7 @@ def _read_pcd(path: Path) -> Cloud:
             raise ScanError(f"PCD VIEWPOINT must be 7 numbers: {' '.join(viewpoint)!r}")
         position = np.array([float(v) for v in viewpoint[:3]])
     return Cloud(points, normals=None if normals is None else normals.astype(np.float64), colors=colors,
-                 attrs=attrs, name=path.stem, viewpoint=position)
+                 attrs=attrs, name=safe_name(path.stem), viewpoint=position)
 
 
 def _read_text(path: Path) -> Cloud:
@@ -348,7 +356,7 @@ def _read_text(path: Path) -> Cloud:
         colors = table[:, width - 3:] / 255.0
     if colors is not None and not (np.isfinite(colors).all() and colors.min() >= 0 and colors.max() <= 1):
         raise ScanError(f"{suffix[1:].upper()} colours must be in {'0..255' if skip else '0..1'}")
-    return Cloud(table[:, :3], normals=normals, colors=colors, name=path.stem)
+    return Cloud(table[:, :3], normals=normals, colors=colors, name=safe_name(path.stem))
 
 
 @contextlib.contextmanager
@@ -430,6 +438,20 @@ def _check_obj(path: Path) -> None:
                     raise ScanError(f"OBJ face uses vertex {int(index)} but the file has {vertices} vertices")
 
 
+@contextlib.contextmanager
+def _meshlab_path(path: Path):
+    """An absolute path pymeshlab can take: it wants UTF-8 text, so a name with other bytes is
+    reached through a symbolic link with a plain name in a temporary folder."""
+    name = os.fsdecode(path.resolve())
+    if safe_name(name) == name:
+        yield name
+        return
+    with tempfile.TemporaryDirectory(prefix="symfilter-") as folder:
+        link = os.path.join(folder, "scan" + path.suffix.lower())
+        os.symlink(os.fsencode(name), link)
+        yield link
+
+
 def _read_meshlab(path: Path) -> Cloud:
     import pymeshlab
 
@@ -438,8 +460,8 @@ def _read_meshlab(path: Path) -> Cloud:
         check(path)
     meshset = pymeshlab.MeshSet()
     try:
-        with kept_cwd():
-            meshset.load_new_mesh(os.fsdecode(path.resolve()))
+        with kept_cwd(), _meshlab_path(path) as name:
+            meshset.load_new_mesh(name)
     except pymeshlab.PyMeshLabException as error:
         # "Unable to open file: PATH Error encountered while loading file: NAME Error details: WHY"
         message = str(error)
@@ -448,7 +470,7 @@ def _read_meshlab(path: Path) -> Cloud:
     mesh = meshset.current_mesh()
     if mesh.vertex_number() == 0:
         raise ScanError("no points read (pymeshlab loaded 0 vertices)")
-    return Cloud.from_meshlab(mesh, name=path.stem)
+    return Cloud.from_meshlab(mesh, name=safe_name(path.stem))
 
 
 # --------------------------------------------------------------------------------------------

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import functools
 import json
+import os
 import re
 from dataclasses import dataclass, field
 from importlib import resources
@@ -15,7 +16,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from symfilter.plugin.cloud import Cloud, Document
-from symfilter.plugin.params import ParamError
+from symfilter.plugin.io import kept_cwd, safe_name
+from symfilter.plugin.params import ParamError, parse_float, parse_int
 from symfilter.plugin.script import FilterError
 
 #: attributes we mirror into MeshLab custom per-vertex scalars
@@ -51,14 +53,92 @@ def find_builtin(name: str) -> str | None:
     return _gui_lookup().get(_norm(name))
 
 
+@dataclass(frozen=True)
+class BuiltinParam:
+    """One parameter of a MeshLab built-in as pymeshlab declares it."""
+
+    name: str
+    kind: str  # pymeshlab's type: bool int float str PercentageValue Color numpy.ndarray[...] Shotf
+    default: str  # as pymeshlab prints it (computed on a unit cube)
+    bounds: tuple[float, float] | None = None  # "float (bounded)": MeshLab's RichDynamicFloat
+
+    @property
+    def accepts(self) -> tuple[str, ...]:
+        """The .mlx ``type=`` strings whose value pymeshlab can take for this parameter."""
+        return _MLX_TYPES.get(self.kind, ())
+
+
+#: pymeshlab type -> .mlx types (MESHLAB-FACTS: RichEnum and RichString both arrive as str,
+#: RichMesh as an int mesh id, RichAbsPerc as a PercentageValue)
+_MLX_TYPES = {
+    "bool": ("RichBool",),
+    "int": ("RichInt", "RichMesh"),
+    "float": ("RichFloat", "RichDynamicFloat"),
+    "str": ("RichEnum", "RichString", "RichOpenFile", "RichSaveFile"),
+    "PercentageValue": ("RichAbsPerc",),
+    "Color": ("RichColor",),
+    "numpy.ndarray[numpy.float64[3]]": ("RichPosition", "RichDirection", "RichPoint3f"),
+    "numpy.ndarray[numpy.float64[4, 4]]": ("RichMatrix44f", "RichMatrix44"),
+}
+
+_SIGNATURE_LINE = re.compile(r"\t(\w+) : (.+?)(?: \[still unsupported\])? = (.*?)"
+                             r"(?: \[min: ([^;]+); max: ([^\]]+)\])?")
+
+
+def _printed(function, *args) -> str:
+    """What a pymeshlab function prints on the C++ standard output (it returns nothing)."""
+    import ctypes
+    import sys
+    import tempfile
+
+    libc = ctypes.CDLL(None)
+    sys.stdout.flush()
+    libc.fflush(None)
+    saved = os.dup(1)
+    with tempfile.TemporaryFile() as capture:
+        os.dup2(capture.fileno(), 1)
+        try:
+            function(*args)
+            libc.fflush(None)
+        finally:
+            os.dup2(saved, 1)
+            os.close(saved)
+        capture.seek(0)
+        return capture.read().decode("utf-8", "replace")
+
+
+@functools.lru_cache(maxsize=None)
+def builtin_signature(python_name: str) -> dict[str, BuiltinParam]:
+    """pymeshlab's own parameter list of a filter: names, types, defaults and bounds.
+
+    Read from ``pymeshlab.print_filter_parameter_list``, which needs no mesh (reading
+    ``MeshSet.filter_parameter_values`` off a bare cube fails for filters that need per-face
+    quality and the like).
+    """
+    import pymeshlab
+
+    params = {}
+    for line in _printed(pymeshlab.print_filter_parameter_list, python_name).splitlines():
+        match = _SIGNATURE_LINE.fullmatch(line.rstrip("\r"))
+        if match:
+            name, kind, default, low, high = match.groups()
+            bounds = (float(low), float(high)) if kind == "float (bounded)" and low is not None else None
+            params[name] = BuiltinParam(name, "float" if kind == "float (bounded)" else kind.strip(), default, bounds)
+    return params
+
+
 @functools.lru_cache(maxsize=None)
 def builtin_defaults(python_name: str) -> dict[str, Any]:
-    """pymeshlab's parameter names and defaults for a filter (computed on a unit cube)."""
+    """pymeshlab's parameter names and defaults for a filter, computed on a unit cube; as
+    pymeshlab prints them (text) when the cube lacks what the filter needs (per-face quality)."""
     import pymeshlab
 
     meshset = pymeshlab.MeshSet()
     meshset.create_cube()
-    return dict(meshset.filter_parameter_values(python_name))
+    try:
+        return dict(meshset.filter_parameter_values(python_name))
+    except (pymeshlab.PyMeshLabException, pymeshlab.MissingComponentException):
+        return {name: param.default for name, param in builtin_signature(python_name).items()}
 
 
 def _parse_param(attrib: dict[str, str]) -> Any:
@@ -71,7 +151,7 @@ def _parse_param(attrib: dict[str, str]) -> Any:
         if key not in attrib:
             raise ParamError(f"{kind} needs attribute {key!r}")
         try:
-            value = cast(attrib[key])
+            value = (parse_int if cast is int else parse_float)(attrib[key])
         except ValueError:
             raise ParamError(f"{key}={attrib[key]!r} is not {'an integer' if cast is int else 'a number'}") from None
         if cast is float and not np.isfinite(value):
@@ -109,6 +189,21 @@ def _parse_param(attrib: dict[str, str]) -> Any:
     raise ParamError(f"unsupported MeshLab parameter type {kind!r}")
 
 
+def _checked_value(param: BuiltinParam, attrib: dict[str, str]) -> Any:
+    """``attrib`` parsed, after checking its type against pymeshlab's signature (a mismatch
+    otherwise surfaces on every scan as "RuntimeError: Unable to cast")."""
+    kind = attrib.get("type", "")
+    if not param.accepts:
+        raise ParamError(f"pymeshlab cannot take a value for this parameter (type {param.kind})")
+    if kind not in param.accepts:
+        raise ParamError(f"type {kind!r} does not fit pymeshlab's {param.kind} parameter "
+                         f"(write type {param.accepts[0]!r}; default {param.default})")
+    value = _parse_param(attrib)
+    if param.bounds is not None and not param.bounds[0] <= value <= param.bounds[1]:
+        raise ParamError(f"must be in [{param.bounds[0]:g}, {param.bounds[1]:g}]: {value:g}")
+    return value
+
+
 @dataclass(frozen=True, eq=False)
 class MeshLabStep:
     """A MeshLab built-in filter from an .mlx, validated against the installed pymeshlab."""
@@ -132,7 +227,7 @@ class MeshLabStep:
         python_name = find_builtin(label)
         if python_name is None:
             raise KeyError(label)
-        known = builtin_defaults(python_name)
+        known = builtin_signature(python_name)
         kwargs = {}
         for attrib in params:
             raw = attrib.get("name", "")
@@ -140,8 +235,10 @@ class MeshLabStep:
             match = next((k for k in known if _norm(k) == key), None)
             if match is None:
                 raise ParamError(f"unknown parameter {raw!r}; {label!r} takes {[k for k in known] or 'none'}")
+            if match in kwargs:
+                raise ParamError(f"parameter {raw!r} given twice")
             try:
-                kwargs[match] = _parse_param(attrib)
+                kwargs[match] = _checked_value(known[match], attrib)
             except ParamError as error:
                 raise ParamError(f"parameter {raw!r}: {error}") from None
         return cls(label, python_name, tuple(dict(p) for p in params), kwargs)
@@ -159,7 +256,8 @@ class MeshLabStep:
                 continue
             meshset = to_meshset([layer])
             try:
-                meshset.apply_filter(self.python_name, **self.kwargs)
+                with kept_cwd():
+                    meshset.apply_filter(self.python_name, **self.kwargs)
             except pymeshlab.PyMeshLabException as error:
                 message = " ".join(str(error).split())
                 raise FilterError(f"{self.label} on layer {layer.name!r}: {message}") from None
@@ -181,7 +279,7 @@ def to_meshset(layers: list[Cloud]):
 
 def add_layer(meshset, cloud: Cloud) -> None:
     """Append ``cloud`` to ``meshset`` as a new current mesh, attributes as custom scalars."""
-    meshset.add_mesh(cloud.to_meshlab(), cloud.name)
+    meshset.add_mesh(cloud.to_meshlab(), safe_name(cloud.name))
     mesh = meshset.current_mesh()
     # attributes must be added after add_mesh (adding them before makes saving segfault)
     for key in SCALAR_ATTRS:

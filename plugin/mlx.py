@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import difflib
 import os
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -114,16 +115,23 @@ def _our_step(spec, params: list[dict[str, str]]) -> Step:
 
 
 def read_mlx(path: str | os.PathLike) -> Chain:
-    """Read and validate the FilterScript at ``path``."""
+    """Read and validate the FilterScript at ``path`` (a regular file of at most 1 MB)."""
+    from symfilter.plugin.io import file_kind, one_line
+
     path = Path(path)
+    shown = one_line(str(path))
     try:
-        if path.stat().st_size > MAX_MLX_BYTES:
-            raise ChainError(f"{path}: filter script is {path.stat().st_size} bytes, over the "
-                             f"{MAX_MLX_BYTES} byte limit")
-        data = path.read_bytes()
+        # stat first: opening a FIFO blocks until a writer comes, /dev/zero never ends
+        mode = path.stat().st_mode
+        if not stat.S_ISREG(mode):
+            raise ChainError(f"{shown}: cannot read filter script: not a regular file ({file_kind(mode)})")
+        with open(path, "rb") as stream:
+            data = stream.read(MAX_MLX_BYTES + 1)
     except OSError as error:
-        raise ChainError(f"{path}: cannot read filter script: {error.strerror}") from None
-    return parse_mlx(data, str(path))
+        raise ChainError(f"{shown}: cannot read filter script: {error.strerror}") from None
+    if len(data) > MAX_MLX_BYTES:
+        raise ChainError(f"{shown}: filter script is over the {MAX_MLX_BYTES} byte limit")
+    return parse_mlx(data, shown)
 
 
 def write_mlx(steps: Sequence[Runnable]) -> str:

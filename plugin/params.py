@@ -5,12 +5,33 @@ from __future__ import annotations
 
 import math
 import numbers
+import re
 from dataclasses import dataclass
 from typing import Any
 
 
 class ParamError(ValueError):
     """A parameter value that does not fit its declaration."""
+
+
+_FLOAT = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:nan|inf|infinity)", re.IGNORECASE)
+_INT = re.compile(r"[+-]?\d+")
+
+
+def parse_float(text: str) -> float:
+    """A plain decimal number; ValueError otherwise (Python's float also takes ``1_0``, ``٣``)."""
+    text = text.strip()
+    if not text.isascii() or not _FLOAT.fullmatch(text):
+        raise ValueError(f"not a number: {text!r}")
+    return float(text)
+
+
+def parse_int(text: str) -> int:
+    """A plain decimal integer; ValueError otherwise (Python's int also takes ``1_0``)."""
+    text = text.strip()
+    if not text.isascii() or not _INT.fullmatch(text):
+        raise ValueError(f"not an integer: {text!r}")
+    return int(text)
 
 
 @dataclass(frozen=True)
@@ -44,9 +65,9 @@ class Length:
         text = text.strip()
         try:
             if text.endswith("%"):
-                value, relative = float(text[:-1]) / 100.0, True
+                value, relative = parse_float(text[:-1]) / 100.0, True
             else:
-                value, relative = float(text), False
+                value, relative = parse_float(text), False
         except ValueError:
             raise ParamError(f"not a length: {text!r} (write e.g. 0.05 for model units or 2% of the bbox diagonal)") from None
         if not math.isfinite(value):
@@ -112,8 +133,11 @@ class ParamSpec:
         if not math.isfinite(value.value):
             raise ParamError(f"'{self.name}' must be finite: {value}")
         if value.relative:
-            if not 0.0 <= value.value <= 1.0:
-                raise ParamError(f"'{self.name}' must be in [0%, 100%] of the bbox diagonal: {value}")
+            # a declared positive minimum (a voxel edge, a radius) rules out 0 % as well
+            positive = self.range is not None and self.range[0] > 0
+            if not (0.0 < value.value if positive else 0.0 <= value.value) or value.value > 1.0:
+                raise ParamError(f"'{self.name}' must be in {'(0%' if positive else '[0%'}, 100%] of the "
+                                 f"bbox diagonal: {value}")
         else:
             self._check_range(value.value, value)
         return value
@@ -134,13 +158,13 @@ class ParamSpec:
             return text == "true"
         if self.type is int:
             try:
-                number = int(text)
+                number = parse_int(text)
             except ValueError:
                 raise ParamError(f"'{self.name}' must be an integer: {text!r}") from None
             return self.validate(number)
         if self.type is float:
             try:
-                number = float(text)
+                number = parse_float(text)
             except ValueError:
                 raise ParamError(f"'{self.name}' must be a number: {text!r}") from None
             return self.validate(number)
@@ -196,7 +220,7 @@ class ParamSpec:
             if text in self.choices:
                 return text
             try:
-                index = int(text)
+                index = parse_int(text)
             except ValueError:
                 raise ParamError(f"'{self.name}' must be an index 0..{len(self.choices) - 1} "
                                  f"or one of {list(self.choices)}: {text!r}") from None
@@ -214,7 +238,7 @@ class ParamSpec:
             raise ParamError(f"'{self.name}' must have type {' or '.join(accepted)}, not {kind!r}")
         if self.type is Length and kind != "RichString":
             try:
-                number = float(text)
+                number = parse_float(text)
             except ValueError:
                 raise ParamError(f"'{self.name}' must be a number: {text!r}") from None
             return self.validate(number)
