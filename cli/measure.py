@@ -13,13 +13,48 @@ import numpy as np
 from symfilter.cli import _fail, main
 
 
+#: largest image a scan renders: about 140 bytes of ray data per pixel, 600 MB at the limit
+MAX_WIDTH, MAX_PIXELS = 4096, 2048 * 2048
+
+
+def _extrinsic(path: Path) -> np.ndarray:
+    """A 4x4 world-to-camera matrix from a text file: 16 finite numbers, a rigid motion."""
+    from symfilter.plugin.io import ScanError, one_line
+    from symfilter.plugin.params import parse_float
+
+    try:
+        words = path.read_bytes().decode("ascii").replace(",", " ").split()
+        values = np.array([parse_float(w) for w in words])
+    except (OSError, UnicodeDecodeError, ValueError) as error:
+        raise ScanError(f"--extrinsic {one_line(str(path))}: not 16 numbers ({one_line(str(error))[:80]})") from None
+    if values.size != 16 or not np.isfinite(values).all():
+        raise ScanError(f"--extrinsic {one_line(str(path))}: needs 16 finite numbers (a 4x4 world-to-camera "
+                        f"matrix, row by row), found {values.size}")
+    matrix = values.reshape(4, 4)
+    rotation = matrix[:3, :3]
+    if (not np.allclose(matrix[3], [0, 0, 0, 1]) or not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-6)
+            or not np.linalg.det(rotation) > 0 or np.abs(matrix[:3, 3]).max() > 1e9):
+        raise ScanError(f"--extrinsic {one_line(str(path))}: not a rigid world-to-camera transform (rotation "
+                        "orthonormal to 1e-6 with determinant +1, last row 0 0 0 1, |translation| <= 1e9)")
+    return matrix
+
+
+def _finite_or_none(value):
+    """JSON has no NaN or infinity: write them as null."""
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite_or_none(v) for k, v in value.items()}
+    return value
+
+
 def _load(path: Path):
-    from symfilter.plugin.io import ScanError, load_scan
+    from symfilter.plugin.io import ScanError, load_scan, one_line
 
     try:
         return load_scan(path)
     except ScanError as error:
-        _fail(f"{path}: {error}")
+        _fail(f"{one_line(str(path))}: {error}")
 
 
 @main.command()
@@ -32,8 +67,9 @@ def _load(path: Path):
               help="Camera distance from the bbox centre [model units]; default: object fills the view.")
 @click.option("--extrinsic", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help="Text file with a 4x4 world-to-camera matrix; overrides azimuth/elevation/distance.")
-@click.option("--width", type=click.IntRange(8, 8192), default=640, show_default=True)
-@click.option("--height", type=click.IntRange(8, 8192), default=480, show_default=True)
+@click.option("--width", type=click.IntRange(8, MAX_WIDTH), default=640, show_default=True,
+              help=f"Image width, pixels; width x height at most {MAX_PIXELS} (2048 x 2048).")
+@click.option("--height", type=click.IntRange(8, MAX_WIDTH), default=480, show_default=True, help="Image height, pixels.")
 @click.option("--focal", type=click.FloatRange(min=1), default=525.0, show_default=True, help="Focal length, pixels.")
 @click.option("--table/--no-table", default=False, show_default=True, help="Put a support table under the object.")
 @click.option("--noise", type=click.Choice(["none", "kinect", "tail10"]), default="none", show_default=True,
@@ -54,14 +90,30 @@ def scan(mesh, output, azimuth, elevation, distance, extrinsic, width, height, f
     from symfilter.plugin import Cloud
     from symfilter.plugin.io import save_ply
 
+    from symfilter.plugin.io import ScanError
+
+    if width * height > MAX_PIXELS:
+        _fail(f"--width x --height = {width} x {height} = {width * height} pixels, over the {MAX_PIXELS} "
+              "(2048 x 2048) limit")
+    for name, value in (("azimuth", azimuth), ("elevation", elevation), ("focal", focal)):
+        if not np.isfinite(value):
+            _fail(f"--{name} must be finite: {value}")
     source = _load(mesh)
     if not source.is_mesh:
         _fail(f"{mesh}: has no faces; scanning needs a triangle mesh")
-    matrix = np.loadtxt(extrinsic).reshape(4, 4) if extrinsic else None
-    result = scan_mesh(source.points, source.faces, width=width, height=height, focal_px=focal,
-                       azimuth_deg=azimuth, elevation_deg=elevation, distance=distance, extrinsic=matrix,
-                       table=table, noise=noise, noise_scale=noise_scale, tail_noise=tail_noise, seed=seed,
-                       target_diagonal=target_diagonal)
+    try:
+        matrix = _extrinsic(extrinsic) if extrinsic else None
+    except ScanError as error:
+        _fail(str(error))
+    try:
+        result = scan_mesh(source.points, source.faces, width=width, height=height, focal_px=focal,
+                           azimuth_deg=azimuth, elevation_deg=elevation, distance=distance, extrinsic=matrix,
+                           table=table, noise=noise, noise_scale=noise_scale, tail_noise=tail_noise, seed=seed,
+                           target_diagonal=target_diagonal)
+    except ValueError as error:
+        _fail(f"{mesh}: {error}")
+    except MemoryError:
+        _fail(f"{mesh}: out of memory rendering {width} x {height} pixels")
     if len(result) == 0:
         click.echo(f"symfilter: error: {mesh}: the camera sees nothing of the mesh", err=True)
         sys.exit(1)
@@ -91,19 +143,26 @@ def evaluate_command(pred, gt, tau, gt_points, seed, camera, as_json):
     """
     from symfilter.measure import evaluate, sample_surface, visible_mask
 
+    from symfilter.plugin.io import one_line
+
     predicted, truth = _load(pred), _load(gt)
     mask, surface = None, None
-    if truth.is_mesh:
-        surface = (truth.points, truth.faces)
-        points = sample_surface(truth.points, truth.faces, n=gt_points, seed=seed)
-        eye = np.array(camera) if camera else predicted.viewpoint
-        if eye is not None:
-            mask = visible_mask(points, truth.points, truth.faces, eye)
-    else:
-        points = truth.points
-    metrics = evaluate(predicted.points, points, tau=tau, gt_visible_mask=mask, gt_mesh=surface)
+    try:
+        if truth.is_mesh:
+            surface = (truth.points, truth.faces)
+            points = sample_surface(truth.points, truth.faces, n=gt_points, seed=seed)
+            eye = np.array(camera) if camera else predicted.viewpoint
+            if eye is not None:
+                if not np.isfinite(eye).all():
+                    raise ValueError(f"the camera position must be finite: {eye.tolist()}")
+                mask = visible_mask(points, truth.points, truth.faces, eye)
+        else:
+            points = truth.points
+        metrics = evaluate(predicted.points, points, tau=tau, gt_visible_mask=mask, gt_mesh=surface)
+    except ValueError as error:
+        _fail(f"{one_line(str(gt))}: {error}")
     if as_json:
-        click.echo(json.dumps(metrics, indent=1, sort_keys=True, default=float))
+        click.echo(json.dumps(_finite_or_none(metrics), indent=1, sort_keys=True, allow_nan=False))
         return
     diag = metrics["diagonal"]
     click.echo(f"pred {metrics['n_pred']} points vs GT {metrics['n_gt']} points (bbox diagonal {diag:.4g})")

@@ -6,6 +6,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+#: largest GT bbox diagonal scored: 2 * sqrt(3) * 1e9, the diagonal of the coordinate range that
+#: ``symfilter.plugin.io`` reads (beyond it squared distances overflow and every point is "near")
+MAX_DIAGONAL = 2 * 3**0.5 * 1e9
+
 
 def nearest_distances(source: np.ndarray, target: np.ndarray, workers: int = 1) -> np.ndarray:
     """Distance (n,) from each of ``source`` (n, 3) to its nearest point of ``target`` (m, 3)."""
@@ -38,7 +42,8 @@ def evaluate(pred: np.ndarray, gt: np.ndarray, *, tau: float = 0.01,
     pred : (n, 3) float
         The completed (predicted) points; may be empty.
     gt : (m, 3) float
-        Ground-truth points sampled on the true surface (e.g. ``sample_surface``); not empty.
+        Ground-truth points sampled on the true surface (e.g. ``sample_surface``); not empty,
+        finite, with a bbox diagonal in (0, ``MAX_DIAGONAL``] (ValueError otherwise).
     tau : float
         F-score threshold as a fraction of the GT bbox diagonal.
     gt_visible_mask : (m,) bool or None
@@ -99,7 +104,15 @@ def evaluate(pred: np.ndarray, gt: np.ndarray, *, tau: float = 0.01,
         if mask.shape != (len(gt),):
             raise ValueError(f"gt_visible_mask must have shape ({len(gt)},), got {mask.shape}")
 
-    diagonal = float(np.linalg.norm(gt.max(axis=0) - gt.min(axis=0)))
+    if not (np.isfinite(gt).all() and np.isfinite(pred).all()):
+        raise ValueError("pred and gt must be finite (no NaN or infinite coordinates)")
+    with np.errstate(over="ignore"):
+        diagonal = float(np.linalg.norm(gt.max(axis=0) - gt.min(axis=0)))
+    if not np.isfinite(diagonal) or diagonal > MAX_DIAGONAL:
+        raise ValueError(f"the GT bbox diagonal {diagonal:.3g} is beyond {MAX_DIAGONAL:g} model units")
+    if not diagonal > 0:
+        raise ValueError(f"the GT has no extent (all {len(gt)} points coincide, bbox diagonal 0): "
+                         "tau is a fraction of that diagonal")
     threshold = tau * diagonal
     result: dict = {"n_pred": len(pred), "n_gt": len(gt), "diagonal": diagonal, "tau": float(tau),
                     "threshold": threshold, "empty_pred": len(pred) == 0}
@@ -128,8 +141,7 @@ def evaluate(pred: np.ndarray, gt: np.ndarray, *, tau: float = 0.01,
             unseen_recall=float(np.mean(d_gt[unseen] <= threshold)) if unseen is not None and unseen.any()
             else None,
         )
-    scale = diagonal if diagonal > 0 else float("nan")
     for key in ("pred_to_gt", "gt_to_pred", "chamfer_l1"):
-        result[f"{key}_rel"] = result[key] / scale
-    result["chamfer_l2_rel"] = result["chamfer_l2"] / scale**2
+        result[f"{key}_rel"] = result[key] / diagonal
+    result["chamfer_l2_rel"] = result["chamfer_l2"] / diagonal**2
     return result

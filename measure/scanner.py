@@ -205,6 +205,8 @@ def scan_scene(
         diagonal = float(target_diagonal)
 
     if extrinsic is None:
+        if distance is None and not diagonal > 0:
+            raise ValueError("the mesh has no extent (bbox diagonal 0): give a distance or an extrinsic")
         if distance is None:
             # the bounding sphere fills the narrower field of view, with 10 % margin
             half_fov = np.arctan(min(width, height) / 2 / focal_px)
@@ -407,8 +409,11 @@ def sample_surface(vertices: np.ndarray, faces: np.ndarray, n: int = 16384, seed
     faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
     a, b, c = (vertices[faces[:, i]] for i in range(3))
     areas = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
-    if n < 0 or not areas.sum() > 0:
-        raise ValueError(f"need n >= 0 and a mesh with area: n={n}, area={areas.sum()}")
+    if n < 0:
+        raise ValueError(f"'n' must be >= 0: {n}")
+    if not areas.sum() > 0 or not np.isfinite(areas.sum()):
+        raise ValueError(f"the mesh has no surface to sample: its {len(faces)} triangles have total area "
+                         f"{areas.sum():g}")
     rng = np.random.default_rng(seed)
     chosen = np.searchsorted(np.cumsum(areas) / areas.sum(), rng.random(n), side="right")
     chosen = np.minimum(chosen, len(faces) - 1)
