@@ -21,7 +21,7 @@ def split_planes(
     cloud: Cloud,
     *,
     distance: Annotated[Length, Param("Largest distance of a plane's inlier from the plane.",
-                                      range=(0.0, 1e9), unit="model units")] = Length(0.015),
+                                      range=(1e-9, 1e9), unit="model units")] = Length(0.015),
     min_plane_points: Annotated[int, Param("Fewest inliers a plane must have; the search stops at the first "
                                            "plane with fewer.", range=(3, 2**31 - 1))] = 30,
     max_planes: Annotated[int, Param("Most planes to find.", range=(1, 1000))] = 20,
