@@ -19,33 +19,6 @@ from typing import Sequence
 import numpy as np
 
 
-def _view_axes(points: np.ndarray, viewpoint: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-    """Unit viewing direction (3,) from the camera to the object, and an up vector (3,) across it."""
-    centre = points.mean(axis=0)
-    forward = centre - (viewpoint if viewpoint is not None else centre - [0.0, 0.0, 1.0])
-    forward /= np.linalg.norm(forward)
-    up = np.array([0.0, -1.0, 0.0]) if abs(forward[1]) < 0.9 else np.array([0.0, 0.0, 1.0])
-    up = up - (up @ forward) * forward
-    return forward, up / np.linalg.norm(up)
-
-
-def draw(ax, points: np.ndarray, synthesized: np.ndarray, forward: np.ndarray, up: np.ndarray,
-         flip: bool, size: float) -> None:
-    """Orthographic projection on ``ax``: far points first, so near ones cover them."""
-    if flip:
-        forward = -forward
-    right = np.cross(forward, up)
-    centre = points.mean(axis=0)
-    local = points - centre
-    x, y, depth = local @ right, local @ up, local @ forward
-    order = np.argsort(-depth, kind="stable")
-    colours = np.where(synthesized[order, None] > 0, [[0.85, 0.1, 0.1]], [[0.45, 0.45, 0.45]])
-    ax.scatter(x[order], y[order], s=size, c=colours, linewidths=0)
-    ax.set_aspect("equal")
-    ax.set_xticks([])
-    ax.set_yticks([])
-
-
 def render(paths: Sequence[Path], out: Path, titles: Sequence[str] | None = None, dpi: int = 110) -> Path:
     import matplotlib
 
@@ -53,15 +26,17 @@ def render(paths: Sequence[Path], out: Path, titles: Sequence[str] | None = None
     import matplotlib.pyplot as plt
 
     from symfilter.plugin.io import load_scan
+    from symfilter.plugin.render import colours_of, draw, view_axes, view_frames
 
     fig, axes = plt.subplots(2, len(paths), figsize=(3.2 * len(paths), 6.2), squeeze=False)
     for column, path in enumerate(paths):
         cloud = load_scan(path)
         synthesized = cloud.attr("synthesized", 0, np.uint8)
-        forward, up = _view_axes(cloud.points, cloud.viewpoint)
+        frames = view_frames(*view_axes(cloud.points, cloud.viewpoint))[:2]  # from the camera, from behind
         size = float(np.clip(4000.0 / max(len(cloud), 1), 0.3, 3.0))
-        for row, flip in enumerate((False, True)):
-            draw(axes[row, column], cloud.points, synthesized, forward, up, flip, size)
+        colours = colours_of(synthesized, np.zeros(len(cloud), bool))
+        for row, (forward, up) in enumerate(frames):
+            draw(axes[row, column], cloud.points, colours, forward, up, cloud.points.mean(axis=0), size)
         title = titles[column] if titles else Path(path).stem
         axes[0, column].set_title(f"{title}\n{int((synthesized == 0).sum())} observed, "
                                   f"{int(synthesized.sum())} added", fontsize=8)

@@ -188,8 +188,9 @@ def search_planes(judge: Judge, surface, additions, candidates: np.ndarray, exac
         elif len(accepted) >= max_planes:
             entry["rejected_because"] = f"max_planes {max_planes} reached"
         elif any(abs(normal @ v) > np.cos(np.radians(MIN_PLANE_ANGLE_DEG)) for v, _ in accepted):
-            entry["rejected_because"] = (f"within {MIN_PLANE_ANGLE_DEG:g} deg of a kept plane (parallel mirrors "
-                                         "would make the object infinite)")
+            kept = next(k for k, (v, _) in enumerate(accepted) if abs(normal @ v) > np.cos(np.radians(MIN_PLANE_ANGLE_DEG)))
+            entry["rejected_because"] = (f"within {MIN_PLANE_ANGLE_DEG:g} deg of kept plane {kept}: the same plane, "
+                                         "or a parallel mirror (no bounded object has two)")
         else:
             # planes compose with each other (a box's octants), not with the rotation: its sweep is whole
             from_planes = additions.mirror >= 0

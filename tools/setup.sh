@@ -3,10 +3,17 @@
 # with the exact versions CI uses (requirements-lock.txt), and symfilter itself (editable).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-if ! ldconfig -p 2>/dev/null | grep -q "libusb-1.0.so.0"; then
-  echo "setup: installing libusb-1.0-0 (open3d 0.20 needs it)" >&2
-  SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
-  $SUDO apt-get update -qq >/dev/null && $SUDO apt-get install -y -qq libusb-1.0-0 >/dev/null
+# --tests: also what only the tests need (Debian's Chromium: the HTML report is opened in a real browser)
+WANT_TESTS=0; [ "${1:-}" = "--tests" ] && WANT_TESTS=1
+SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+MISSING=""
+ldconfig -p 2>/dev/null | grep -q "libusb-1.0.so.0" || MISSING="libusb-1.0-0"  # open3d 0.20 needs it
+if [ "$WANT_TESTS" = 1 ] && ! command -v chromium >/dev/null 2>&1; then MISSING="$MISSING chromium"; fi
+if [ -n "$MISSING" ]; then
+  echo "setup: installing$( [ -n "$MISSING" ] && echo " $MISSING") from Debian" >&2
+  # shellcheck disable=SC2086
+  $SUDO apt-get install -y -qq $MISSING >/dev/null 2>&1 || \
+    { $SUDO apt-get update -qq >/dev/null && $SUDO apt-get install -y -qq $MISSING >/dev/null; }
 fi
 PYTHON="${PYTHON:-python3}"
 if [ ! -x .venv/bin/python ]; then

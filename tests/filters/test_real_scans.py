@@ -51,4 +51,4 @@ def test_no_parallel_mirror_planes_on_a_real_apple(shared_data, tmp_path):
     normals = np.array([p["normal"] for p in done.meta["symmetry_planes"]]).reshape(-1, 3)
     cosines = np.abs(normals @ normals.T)[np.triu_indices(len(normals), k=1)]
     assert np.all(cosines < np.cos(np.radians(MIN_PLANE_ANGLE_DEG)))
-    assert any("of a kept plane" in e.get("rejected_because", "") for e in done.meta["report"]["planes"])
+    assert any("of kept plane" in e.get("rejected_because", "") for e in done.meta["report"]["planes"])
