@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: BSD-3-Clause
-"""``python -m benchmarks [--quick] [--half H] [--methods M ...] [--objects O ...] [--chain NAME=a.mlx[,b.mlx]]``."""
+"""``python -m benchmarks [--quick] [--half H] [--methods M ...] [--objects O ...] [--chain NAME=a.mlx[,b.mlx]] [--no-page]``."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ from typing import Sequence
 
 from .cases import HERE, object_names
 from .methods import chain_method
+from .page import write_worst_page
 from .report import write_outputs
 from .runner import Config, run_benchmark
 
@@ -29,6 +30,8 @@ def parser() -> argparse.ArgumentParser:
                         "table cases (repeatable)")
     p.add_argument("--jobs", type=int, default=2, help="worker processes per method (0: in this process)")
     p.add_argument("--out", type=Path, default=HERE / "out", help="output folder (default benchmarks/out)")
+    p.add_argument("--no-page", dest="page", action="store_false",
+                   help="skip worst.html (pictures of the ten worst reporting-half scans of each method)")
     group = p.add_mutually_exclusive_group()
     group.add_argument("--publish", dest="publish", action="store_true", default=None,
                        help="also write benchmarks/results.md, results.csv, summary.json (default for a full run: "
@@ -59,6 +62,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as error:
         p.error(str(error))
     write_outputs(result, command, publish)
+    if args.page:
+        write_worst_page(result, Path(args.out))
     print(f"done in {time.perf_counter() - start:.0f} s")
     return 0
 
