@@ -140,3 +140,14 @@ def test_pictures_draw_synthesized_points_red_and_observed_grey(tmp_path):
     red_all, grey_all = colours(np.ones_like(synthesized), "all")
     assert red_half > 20 and red_all > 1.5 * red_half  # synthesized points are red
     assert grey_half > grey_all + 20  # observed ones grey (titles and frame are grey-free either way)
+
+
+def test_worst_page_lays_methods_side_by_side():
+    from benchmarks.page import _page
+    from symfilter.plugin.render import render_png
+
+    png = render_png(np.array([[0.0, 0.0, 1.0], [0.1, 0, 1]]), np.array([0, 1]), views=1, width_px=120)
+    row = {"case": "box__v0__clean", "fscore": 0.5, "precision": 1.0, "unseen_recall": 0.2, "status": "ok"}
+    text = _page([("input", [(row, png), (row, png)]), ("symfilter", [(row, png)])])
+    assert text.count("<img") == 3 and "<th>input</th><th>symfilter</th>" in text
+    assert "<tr><th>2</th>" in text and "<tr><th>3</th>" not in text and "<td></td>" in text  # symfilter's 2nd empty
