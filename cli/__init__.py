@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import functools
 import json
+import stat
 import sys
 from pathlib import Path
 
@@ -12,10 +13,11 @@ import click
 
 from symfilter.cli.options import to_click
 from symfilter.plugin import registry
+from symfilter.plugin.batch import DEFAULT_TIMEOUT
 from symfilter.plugin.io import DEFAULT_MAX_FILE_MB, DEFAULT_MAX_POINTS
 from symfilter.plugin.mlx import ChainError, read_mlx, write_mlx
 
-EXIT_SOME_FAILED, EXIT_USAGE = 1, 2
+EXIT_SOME_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 1, 2, 130
 
 
 def _fail(message: str) -> None:
@@ -33,28 +35,36 @@ def main():
     """
 
 
-@main.command()
+@main.command(epilog="Exit status: 0 all scans ok (or up to date), 1 some scans failed (the others are "
+                     "written), 2 bad chain or usage (nothing is run), 130 interrupted by SIGINT or SIGTERM "
+                     "(finished scans are kept, nothing half-written is left).")
 @click.argument("chain_file", metavar="CHAIN", type=click.Path(dir_okay=False, path_type=Path))
 @click.argument("inputs", metavar="INPUT...", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option("-o", "--output", "out_dir", type=click.Path(file_okay=False, path_type=Path),
               default=Path("symfilter-out"), show_default=True, help="Folder for the results.")
 @click.option("-j", "--jobs", type=click.IntRange(1, 256), default=1, show_default=True,
-              help="Scans processed in parallel (local cores).")
+              help="Worker processes (at most one per scan and per CPU).")
+@click.option("--timeout", type=click.FloatRange(min=0), default=DEFAULT_TIMEOUT, show_default=True,
+              help="Seconds one scan may take before its worker is stopped and the scan fails (0: no limit).")
+@click.option("--resume", is_flag=True,
+              help="Skip scans whose complete outputs record the same input and chain (SHA-256); run the rest.")
 @click.option("--reproducible", is_flag=True,
               help="Leave timings out of the JSON reports, so every output is byte-identical across runs.")
 @click.option("--max-file-mb", type=click.FloatRange(min=0.001), default=DEFAULT_MAX_FILE_MB, show_default=True,
               help="Refuse input files larger than this.")
 @click.option("--max-points", type=click.IntRange(min=1), default=DEFAULT_MAX_POINTS, show_default=True,
               help="Refuse scans with more points than this.")
-def run(chain_file, inputs, out_dir, jobs, reproducible, max_file_mb, max_points):
+def run(chain_file, inputs, out_dir, jobs, timeout, resume, reproducible, max_file_mb, max_points):
     """Apply the filter script CHAIN (.mlx) to every scan in INPUT (files and/or folders).
 
     For each scan STEM it writes OUT/STEM.ply (all final layers merged, with `object` and
     `synthesized` vertex properties), OUT/STEM.mlp + OUT/STEM/NN-LAYER.ply (a MeshLab project of
-    every layer) and OUT/STEM.json (per filter: parameters, seconds, layers, what it found).
-    Exit status: 0 all scans ok, 1 some failed (the others are written), 2 bad chain or usage.
+    every layer) and OUT/STEM.json (per filter: parameters, seconds, layers, what it found; the
+    input's and chain's SHA-256). The four appear together or not at all. STEM is the file's
+    stem; scans sharing a stem get `-` and 8 hex digits of their path. Each scan runs in a worker
+    process: a crash, a hang (--timeout) or a killed worker fails that scan only.
     """
-    from symfilter.plugin.batch import discover, run_batch, summary_table
+    from symfilter.plugin.batch import BatchInterrupted, discover, run_batch, summary_table
 
     try:
         chain = read_mlx(chain_file)
@@ -63,18 +73,36 @@ def run(chain_file, inputs, out_dir, jobs, reproducible, max_file_mb, max_points
     missing = [str(p) for p in inputs if not p.exists()]
     if missing:
         _fail(f"no such input: {', '.join(missing)}")
+    special = [p for p in inputs if not p.is_dir() and not p.is_file()]
+    if special:
+        _fail(f"{special[0]}: not a regular file or folder ({_file_kind(special[0])}); give scans as files")
     paths = discover(inputs)
     if not paths:
         _fail(f"no scans found in {', '.join(map(str, inputs))} (known extensions: ply pcd xyz pts obj off stl e57 ...)")
     try:
-        outcomes = run_batch(chain, paths, out_dir, jobs=jobs, reproducible=reproducible,
-                             max_file_mb=max_file_mb, max_points=max_points)
+        outcomes = run_batch(chain, paths, out_dir, jobs=jobs, timeout=timeout, resume=resume,
+                             reproducible=reproducible, max_file_mb=max_file_mb, max_points=max_points)
     except ValueError as error:
         _fail(str(error))
+    except BatchInterrupted as interrupt:
+        if interrupt.outcomes:
+            click.echo(summary_table(interrupt.outcomes))
+        click.echo(f"symfilter: {interrupt}; {len(interrupt.outcomes)} of {len(paths)} scans finished, "
+                   f"their results are in {out_dir}/", err=True)
+        sys.exit(EXIT_INTERRUPTED)
     click.echo(summary_table(outcomes))
     click.echo(f"results in {out_dir}/")
     if not all(o.ok for o in outcomes):
         sys.exit(EXIT_SOME_FAILED)
+
+
+def _file_kind(path: Path) -> str:
+    mode = path.stat().st_mode
+    for test, kind in ((stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return kind
+    return "a special file"
 
 
 @main.command("filters")

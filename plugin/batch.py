@@ -1,17 +1,31 @@
 # SPDX-License-Identifier: BSD-3-Clause
-"""Running a chain over many scans: discovery, per-scan outputs written atomically, reports."""
+"""Running a chain over many scans: discovery, unique output names, isolated workers, output sets
+committed all together, resume, reports.
+
+Every scan runs in a worker process (also with one job), so a native crash, a hang or the OS
+killing a worker costs that scan only. A worker stages a scan's files in a hidden folder inside
+the output folder; the main process moves them into place with renames, the result PLY last, so a
+``STEM.ply`` marks a complete output set.
+"""
 
 from __future__ import annotations
 
+import errno
+import hashlib
 import json
 import os
 import re
 import resource
+import secrets
+import shutil
+import signal
 import sys
+import tempfile
+import threading
 import time
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
-from multiprocessing import get_context
+import warnings
+from collections import deque
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Callable, Iterable
 from xml.sax.saxutils import quoteattr
@@ -20,11 +34,30 @@ import numpy as np
 
 from symfilter.plugin.cloud import Cloud, Document
 from symfilter.plugin.io import (DEFAULT_MAX_FILE_MB, DEFAULT_MAX_POINTS, KNOWN_EXTENSIONS, ScanError,
-                                 atomic_write, load_scan, ply_bytes)
+                                 load_scan, ply_bytes)
 from symfilter.plugin.mlx import Chain, parse_mlx
 from symfilter.plugin.script import FilterError, run_chain
 
 TIMING_KEYS = ("seconds", "peak_memory_mb")
+DEFAULT_TIMEOUT = 600.0
+STAGING_PREFIX = ".symfilter-staging-"
+WORKER_NAME = "symfilter-work"
+#: Signals that come from outside the scan (OOM killer, an operator): the scan is retried once.
+_EXTERNAL_SIGNALS = (signal.SIGKILL, signal.SIGTERM)
+#: Consecutive workers that die before they are ready, after which the batch gives up on workers.
+_MAX_START_FAILURES = 3
+
+
+class OutputCollision(ValueError):
+    """Two inputs would write the same output name."""
+
+
+class BatchInterrupted(Exception):
+    """SIGINT or SIGTERM stopped the batch; ``outcomes`` holds the scans finished before it."""
+
+    def __init__(self, signum: int, outcomes: list["ScanOutcome"]):
+        super().__init__(f"interrupted by {signal.Signals(signum).name}")
+        self.signum, self.outcomes = signum, outcomes
 
 
 def discover(inputs: Iterable[str | os.PathLike]) -> list[Path]:
@@ -45,12 +78,59 @@ def discover(inputs: Iterable[str | os.PathLike]) -> list[Path]:
     return unique
 
 
+def output_names(stem: str) -> tuple[str, ...]:
+    """The names one scan owns in the output folder: the layer folder and three files."""
+    return (stem, f"{stem}.ply", f"{stem}.mlp", f"{stem}.json")
+
+
 def output_stems(paths: list[Path]) -> list[str]:
-    """One output name per scan: the file stem, made unique with its extension/parent when needed."""
-    plain = [p.stem for p in paths]
-    stems = [f"{p.stem}_{p.suffix[1:].lower()}" if plain.count(p.stem) > 1 else p.stem for p in paths]
-    typed = list(stems)
-    return [f"{p.parent.name}_{s}" if typed.count(s) > 1 else s for p, s in zip(paths, stems)]
+    """One output name per scan that no other scan of the batch can share.
+
+    A stem unique in the batch (compared case-insensitively, as some file systems do) is kept as
+    it is; scans sharing a stem (``a/x/scan.ply`` and ``b/x/scan.ply``, ``box.ply`` and ``box.pcd``)
+    each get ``-`` and 8 hex digits of the SHA-256 of their path relative to the group's common
+    folder, which does not depend on how that folder was spelled on the command line.
+
+    Raises
+    ------
+    OutputCollision
+        If two scans would still write one name (a file called ``box-1a2b3c4d.ply`` next to two
+        ``box`` scans, or ``box`` and ``box.ply.ply``).
+    """
+    groups: dict[str, list[int]] = {}
+    for index, path in enumerate(paths):
+        groups.setdefault(path.stem.casefold(), []).append(index)
+    stems = [p.stem for p in paths]
+    for members in groups.values():
+        if len(members) == 1:
+            continue
+        absolute = [os.path.abspath(paths[i]) for i in members]
+        common = os.path.commonpath(absolute)
+        for i, full in zip(members, absolute):
+            relative = Path(os.path.relpath(full, common)).as_posix()
+            stems[i] = f"{paths[i].stem}-{hashlib.sha256(relative.encode()).hexdigest()[:8]}"
+    owner: dict[str, int] = {}
+    for index, stem in enumerate(stems):
+        if stem.startswith(STAGING_PREFIX) or not stem.strip(". "):
+            raise OutputCollision(f"{paths[index]}: cannot name outputs after {stem!r}; rename the file")
+        for name in output_names(stem):
+            other = owner.setdefault(name.casefold(), index)
+            if other != index:
+                raise OutputCollision(f"{paths[other]} and {paths[index]} would both write {name}; rename one")
+    return stems
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as stream:
+        for block in iter(lambda: stream.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def chain_sha256(chain: Chain) -> str:
+    """The hash of the chain as the workers run it (its canonical .mlx, not the file's spelling)."""
+    return hashlib.sha256(chain.to_mlx().encode()).hexdigest()
 
 
 def _layer_file(index: int, name: str) -> str:
@@ -92,43 +172,146 @@ class ScanOutcome:
     points_in: int = 0
     points_out: int = 0
     seconds: float = 0.0
+    skipped: bool = False  # --resume found its complete outputs
+    attempts: int = 1      # 2 when its first worker was killed from outside
 
 
-def process_scan(path: Path, stem: str, chain: Chain, out_dir: Path, *, reproducible: bool = False,
-                 max_file_mb: float = DEFAULT_MAX_FILE_MB, max_points: int = DEFAULT_MAX_POINTS,
-                 progress: Callable[[int, Any], None] | None = None) -> ScanOutcome:
-    """Load one scan, run the chain, and write its outputs (nothing is written if it fails)."""
+class OutputError(OSError):
+    """Outputs that cannot be written; the message is one line naming the output."""
+
+
+def build_outputs(path: Path, stem: str, chain: Chain, *, chain_hash: str | None = None, reproducible: bool = False,
+                  max_file_mb: float = DEFAULT_MAX_FILE_MB, max_points: int = DEFAULT_MAX_POINTS,
+                  progress: Callable[[int, Any], None] | None = None) -> tuple[ScanOutcome, dict[str, bytes] | None]:
+    """Load one scan and run the chain; return its outcome and every output file's bytes (None on failure).
+
+    Warnings raised on the way (numpy on a degenerate cloud, ...) go into the JSON report under
+    ``warnings`` instead of the terminal.
+    """
     start = time.perf_counter()
+
+    def failed(message: str) -> tuple[ScanOutcome, None]:
+        return ScanOutcome(str(path), stem, False, message, seconds=time.perf_counter() - start), None
+
     try:
-        cloud = load_scan(path, max_file_mb=max_file_mb, max_points=max_points)
-        doc = Document([cloud.replace(name=stem)], source=str(path))
-        doc, entries = run_chain(doc, list(chain.steps), progress=progress)
-        result = result_cloud(doc)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            warnings.simplefilter("ignore", DeprecationWarning)
+            warnings.simplefilter("ignore", PendingDeprecationWarning)
+            cloud = load_scan(path, max_file_mb=max_file_mb, max_points=max_points)
+            input_hash = file_sha256(path)
+            doc = Document([cloud.replace(name=stem)], source=str(path))
+            doc, entries = run_chain(doc, list(chain.steps), progress=progress)
+            result = result_cloud(doc)
         payload = {  # everything is serialised before anything is written
             f"{stem}/{_layer_file(i, layer.name)}": ply_bytes(layer) for i, layer in enumerate(doc.layers)}
         report = {
-            "input": str(path), "chain": chain.source, "points_in": len(cloud),
+            "input": str(path), "input_sha256": input_hash, "chain": chain.source,
+            "chain_sha256": chain_hash or chain_sha256(chain), "points_in": len(cloud),
             "dropped_nonfinite": int(cloud.meta.get("dropped_nonfinite", 0)),
             "viewpoint": None if doc.viewpoint is None else doc.viewpoint.tolist(),
             "points_out": len(result), "synthesized": int(result.attrs["synthesized"].sum()),
             "filters": entries, "seconds": round(time.perf_counter() - start, 4),
             "peak_memory_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1),
         }
+        if caught:
+            report["warnings"] = sorted({f"{w.category.__name__}: {w.message}" for w in caught})
         if reproducible:
             report = _without_timings(report)
         payload[f"{stem}.mlp"] = project_xml(stem, doc).encode()
         payload[f"{stem}.json"] = (json.dumps(report, indent=1, sort_keys=True, allow_nan=False) + "\n").encode()
         payload[f"{stem}.ply"] = ply_bytes(result)
     except (ScanError, FilterError) as error:
-        return ScanOutcome(str(path), stem, False, str(error), seconds=time.perf_counter() - start)
+        return failed(str(error))
     except MemoryError:
-        return ScanOutcome(str(path), stem, False, "out of memory", seconds=time.perf_counter() - start)
+        return failed("out of memory")
+    except OSError as error:
+        return failed(f"cannot read: {error.strerror or error}")
     except Exception as error:  # a bug must not stop the batch; name it plainly
-        return ScanOutcome(str(path), stem, False, f"internal error: {type(error).__name__}: {error}",
-                           seconds=time.perf_counter() - start)
-    for relative, data in payload.items():  # the result PLY last: its presence marks a complete scan
-        atomic_write(out_dir / relative, data)
-    return ScanOutcome(str(path), stem, True, "ok", len(cloud), len(result), time.perf_counter() - start)
+        return failed(f"internal error: {type(error).__name__}: {error}")
+    return ScanOutcome(str(path), stem, True, "ok", len(cloud), len(result), time.perf_counter() - start), payload
+
+
+def stage_outputs(payload: dict[str, bytes], stage_dir: Path) -> None:
+    """Write the output files under ``stage_dir`` (a private folder inside the output folder)."""
+    for relative, data in payload.items():
+        target = stage_dir / relative
+        try:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            with open(target, "xb") as stream:
+                stream.write(data)
+        except OSError as error:
+            raise OutputError(error.errno, f"cannot write {relative}: {error.strerror or error}") from None
+
+
+def stage_scan(path: Path, stem: str, chain: Chain, stage_dir: Path, **options: Any) -> ScanOutcome:
+    """Build one scan's outputs and write them to ``stage_dir``; a failure is an outcome, not an exception."""
+    outcome, payload = build_outputs(path, stem, chain, **options)
+    if payload is None:
+        return outcome
+    try:
+        stage_outputs(payload, stage_dir)
+    except OutputError as error:
+        return replace(outcome, ok=False, message=error.strerror, points_in=0, points_out=0)
+    return outcome
+
+
+def commit_outputs(stage_dir: Path, out_dir: Path, stem: str) -> None:
+    """Move a staged output set into ``out_dir`` with renames, the result PLY last.
+
+    The old PLY goes first and the new one lands last, so at every instant either a complete set
+    stands under ``STEM.ply`` or no ``STEM.ply`` does. The layer folder is replaced whole: no old
+    layer file survives a rerun with a shorter chain.
+    """
+    layers, ply, mlp, report = (out_dir / name for name in output_names(stem))
+    for target in (ply, mlp, report):
+        if target.is_dir() and not target.is_symlink():
+            raise OutputError(errno.EISDIR, f"cannot write {target.name}: a folder of that name is in the way")
+    if (layers.exists() or layers.is_symlink()) and not (layers.is_dir() and not layers.is_symlink()):
+        raise OutputError(errno.ENOTDIR, f"cannot write {stem}/: a file of that name is in the way")
+    step = ply.name
+    try:
+        ply.unlink(missing_ok=True)
+        if layers.is_dir():
+            step = f"{stem}/"
+            os.rename(layers, stage_dir / ".replaced-layers")
+        if (stage_dir / stem).is_dir():
+            step = f"{stem}/"
+            os.rename(stage_dir / stem, layers)
+        for target in (mlp, report, ply):
+            step = target.name
+            os.replace(stage_dir / target.name, target)
+    except OSError as error:
+        raise OutputError(error.errno, f"cannot write {step}: {error.strerror or error}") from None
+
+
+def _commit(outcome: ScanOutcome, stage_dir: Path, out_dir: Path) -> ScanOutcome:
+    """Commit with SIGINT/SIGTERM held back, so an interrupt never splits a set (a few renames)."""
+    held = {signal.SIGINT, signal.SIGTERM}
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        commit_outputs(stage_dir, out_dir, outcome.stem)
+    except OutputError as error:
+        return replace(outcome, ok=False, message=error.strerror, points_in=0, points_out=0)
+    finally:
+        shutil.rmtree(stage_dir, ignore_errors=True)
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+    return outcome
+
+
+def process_scan(path: Path, stem: str, chain: Chain, out_dir: Path, **options: Any) -> ScanOutcome:
+    """Load one scan, run the chain in this process and write its output set (nothing if it fails)."""
+    out_dir = Path(out_dir)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        stage_dir = Path(tempfile.mkdtemp(prefix=f"{STAGING_PREFIX}{os.getpid()}-", dir=out_dir))
+    except OSError as error:
+        return ScanOutcome(str(path), stem, False, f"cannot write in {out_dir}: {error.strerror or error}")
+    try:
+        outcome = stage_scan(Path(path), stem, chain, stage_dir, **options)
+        return _commit(outcome, stage_dir, out_dir) if outcome.ok else outcome
+    finally:
+        shutil.rmtree(stage_dir, ignore_errors=True)
 
 
 def _without_timings(value: Any) -> Any:
@@ -139,46 +322,374 @@ def _without_timings(value: Any) -> Any:
     return value
 
 
-# --- parallel workers -------------------------------------------------------------------------
-_worker_chain: Chain | None = None
+def completed_outcome(path: Path, stem: str, out_dir: Path, chain_hash: str) -> ScanOutcome | None:
+    """The outcome of an earlier run if its complete output set matches this input and chain."""
+    import defusedxml.ElementTree as SafeET
+
+    layers, ply, mlp, report_path = (out_dir / name for name in output_names(stem))
+    try:
+        if not (layers.is_dir() and ply.is_file() and mlp.is_file() and report_path.is_file()):
+            return None
+        report = json.loads(report_path.read_text())
+        if report.get("chain_sha256") != chain_hash or report.get("input_sha256") != file_sha256(path):
+            return None
+        listed = [mesh.get("filename", "") for mesh in SafeET.fromstring(mlp.read_bytes()).iter("MLMesh")]
+        if not listed or not all((out_dir / name).is_file() for name in listed):
+            return None
+        return ScanOutcome(str(path), stem, True, "up to date", int(report.get("points_in", 0)),
+                           int(report.get("points_out", 0)), skipped=True)
+    except Exception:  # an unreadable or foreign file means "not done": the scan runs again
+        return None
 
 
-def _init_worker(mlx_text: str, source: str) -> None:
-    global _worker_chain
-    _worker_chain = parse_mlx(mlx_text, source)
+def sweep_stale_staging(out_dir: Path) -> None:
+    """Remove staging folders left by runs that died (their process no longer exists)."""
+    for entry in out_dir.glob(STAGING_PREFIX + "*"):
+        match = re.match(re.escape(STAGING_PREFIX) + r"(\d+)-", entry.name)
+        if match is None or not entry.is_dir() or _alive(int(match.group(1))):
+            continue
+        shutil.rmtree(entry, ignore_errors=True)
 
 
-def _work(job: tuple[str, str, str, dict[str, Any]]) -> ScanOutcome:
-    path, stem, out_dir, options = job
-    return process_scan(Path(path), stem, _worker_chain, Path(out_dir), **options)
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
-def run_batch(chain: Chain, paths: list[Path], out_dir: Path, *, jobs: int = 1,
-              report: Callable[[str], None] | None = None, **options: Any) -> list[ScanOutcome]:
-    """Process every scan; return one outcome per scan in input order."""
+def _cpu_count() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+# --- isolated workers -------------------------------------------------------------------------
+_CONTEXT = None
+
+
+def _context():
+    """The forkserver context: a clean server preloads the heavy modules once, workers fork from it.
+
+    open3d and pymeshlab are not fork-safe after use, so workers never fork from this process; a
+    forkserver worker starts in milliseconds instead of the ~1.5 s a spawned one spends importing.
+    """
+    global _CONTEXT
+    if _CONTEXT is None:
+        import multiprocessing
+
+        _CONTEXT = multiprocessing.get_context("forkserver")
+        _CONTEXT.set_forkserver_preload(["symfilter.plugin.batch", "symfilter.filters", "pymeshlab", "open3d"])
+    return _CONTEXT
+
+
+def _become_worker(log_path: str) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # a terminal's ^C reaches the whole group; the main process decides
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a file size limit becomes an EFBIG error, not a kill
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG: die with the forkserver (and so the batch)
+        libc.prctl(15, ctypes.c_char_p(WORKER_NAME.encode()), 0, 0, 0)  # PR_SET_NAME, shown by ps and top
+    except (OSError, AttributeError):
+        pass
+    os.environ["LIBC_FATAL_STDERR_"] = "1"  # glibc's "free(): invalid pointer" to stderr, i.e. the log
+    try:
+        fd = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o600)
+    except OSError:
+        fd = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(fd, 1)
+    os.dup2(fd, 2)
+    os.close(fd)
+
+
+def _worker_main(conn, mlx_text: str, source: str, cwd: str, options: dict[str, Any], log_path: str) -> None:
+    _become_worker(log_path)
+    try:
+        chain = parse_mlx(mlx_text, source)
+    except Exception as error:
+        conn.send(("broken", f"{type(error).__name__}: {error}"))
+        return
+    conn.send(("ready",))
+    while True:
+        try:
+            job = conn.recv()
+        except (EOFError, OSError):
+            return
+        if job is None:
+            return
+        index, path, stem, stage_dir, stages = job
+        os.chdir(cwd)  # a reader that changed directory must not move the next scan
+        progress = (lambda i, step: conn.send(("stage", index, i, step.name))) if stages else None
+        outcome = stage_scan(Path(path), stem, chain, Path(stage_dir), progress=progress, **options)
+        try:
+            conn.send(("done", index, outcome))
+        except OSError:
+            return
+
+
+@dataclass
+class _Job:
+    index: int
+    path: Path
+    stem: str
+    attempts: int = 0
+
+
+class _Worker:
+    """One worker process and the job it is on."""
+
+    def __init__(self, ctx, args: tuple, log_path: Path):
+        self.conn, child = ctx.Pipe()
+        self.log_path = log_path
+        self.process = ctx.Process(target=_worker_main, args=(child, *args, str(log_path)), name=WORKER_NAME,
+                                   daemon=True)
+        self.process.start()
+        child.close()
+        self.ready = False
+        self.job: _Job | None = None
+        self.started = self.deadline = None
+        self.log_offset = 0
+
+    def dispatch(self, job: _Job, stage_dir: Path, stages: bool, timeout: float) -> None:
+        job.attempts += 1
+        self.job, self.started = job, time.monotonic()
+        self.deadline = self.started + timeout if timeout > 0 else None
+        try:
+            self.log_offset = self.log_path.stat().st_size
+        except OSError:
+            self.log_offset = 0
+        self.conn.send((job.index, str(job.path), job.stem, str(stage_dir), stages))
+
+    def last_words(self) -> str:
+        """The last line the worker wrote to stderr during its job (glibc's abort message, ...)."""
+        try:
+            with open(self.log_path, "rb") as stream:
+                stream.seek(self.log_offset)
+                tail = stream.read()[-4096:].decode(errors="replace")
+        except OSError:
+            return ""
+        lines = [line.strip() for line in tail.splitlines() if line.strip()]
+        return lines[-1][:160] if lines else ""
+
+    def stop(self, kill: bool) -> None:
+        if self.process.is_alive():
+            if kill:
+                self.process.kill()
+            else:
+                try:
+                    self.conn.send(None)
+                except OSError:
+                    pass
+            self.process.join(5)
+            if self.process.is_alive():
+                self.process.kill()
+                self.process.join()
+        self.conn.close()
+
+
+class _Interrupted(BaseException):
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+class _SignalGuard:
+    """Turn SIGINT and SIGTERM into _Interrupted in the main thread; a second signal is ignored
+    while the batch cleans up."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __enter__(self):
+        self.previous = {}
+        if threading.current_thread() is threading.main_thread():
+            self.previous = {s: signal.signal(s, self._handler) for s in self.SIGNALS}
+        return self
+
+    def _handler(self, signum, frame):
+        for s in self.SIGNALS:
+            signal.signal(s, signal.SIG_IGN)
+        raise _Interrupted(signum)
+
+    def __exit__(self, *exc):
+        for s, handler in self.previous.items():
+            signal.signal(s, handler)
+        return False
+
+
+def _run_in_workers(chain: Chain, todo: list[_Job], stage_root: Path, *, jobs: int, timeout: float,
+                    options: dict[str, Any], on_done: Callable[[_Job, ScanOutcome], None],
+                    on_stage: Callable[[_Job, int, str], None] | None) -> None:
+    ctx = _context()
+    logs = Path(tempfile.mkdtemp(prefix="symfilter-logs-"))
+    args = (chain.to_mlx(), chain.source, os.getcwd(), options)
+    pending, workers, busy = deque(todo), [], {}
+    start_failures, started, start_words = 0, 0, ""
+    from multiprocessing.connection import wait
+
+    def stage_dir(job: _Job) -> Path:
+        return stage_root / str(job.index)
+
+    def dispatch(worker: _Worker) -> None:
+        job = pending.popleft()
+        shutil.rmtree(stage_dir(job), ignore_errors=True)
+        worker.dispatch(job, stage_dir(job), on_stage is not None, timeout)
+
+    def finish(worker: _Worker, outcome: ScanOutcome) -> None:
+        job, worker.job, worker.deadline = worker.job, None, None
+        if pending and worker.process.is_alive():
+            dispatch(worker)  # keep the worker busy before the main process commits and reports
+        on_done(job, replace(outcome, attempts=job.attempts))
+
+    def bury(worker: _Worker, reason: str | None = None) -> None:
+        nonlocal start_failures, start_words
+        worker.process.join(5)
+        code = worker.process.exitcode
+        workers.remove(worker)
+        worker.stop(kill=True)
+        job = worker.job
+        if not worker.ready:
+            start_failures += 1
+            start_words = worker.last_words() or start_words
+        if job is None:
+            return
+        shutil.rmtree(stage_dir(job), ignore_errors=True)
+        seconds = time.monotonic() - worker.started
+        if reason is None:
+            reason = f"worker died (signal {-code})" if code is not None and code < 0 else \
+                f"worker exited with status {code}"
+            if code is not None and -code in _EXTERNAL_SIGNALS and job.attempts < 2:
+                pending.appendleft(job)  # killed from outside (OOM killer, operator): once more, in a new worker
+                return
+            words = worker.last_words()
+            reason += f": {words}" if words else ""
+        worker.job = None
+        on_done(job, ScanOutcome(str(job.path), job.stem, False, reason, seconds=seconds, attempts=job.attempts))
+
+    try:
+        while pending or any(w.job is not None for w in workers):
+            if start_failures >= _MAX_START_FAILURES:
+                while pending:
+                    job = pending.popleft()
+                    on_done(job, ScanOutcome(str(job.path), job.stem, False, "cannot start a worker process"
+                                             + (f": {start_words}" if start_words else "")))
+            wanted = min(jobs, len(pending) + sum(w.job is not None for w in workers))
+            while len(workers) < wanted:
+                started += 1
+                workers.append(_Worker(ctx, args, logs / f"worker-{started}.log"))
+            for worker in workers:
+                if worker.ready and worker.job is None and pending:
+                    dispatch(worker)
+            deadlines = [w.deadline for w in workers if w.deadline is not None]
+            wait_for = max(0.0, min(deadlines) - time.monotonic()) if deadlines else None
+            wait([w.conn for w in workers] + [w.process.sentinel for w in workers], wait_for)
+            for worker in list(workers):
+                alive = True
+                try:
+                    while worker.conn.poll():
+                        message = worker.conn.recv()
+                        if message[0] == "ready":
+                            worker.ready, start_failures = True, 0
+                        elif message[0] == "stage" and on_stage is not None and worker.job is not None:
+                            on_stage(worker.job, message[2], message[3])
+                        elif message[0] == "done" and worker.job is not None and message[1] == worker.job.index:
+                            finish(worker, message[2])
+                        elif message[0] == "broken":
+                            start_failures, start_words = _MAX_START_FAILURES, message[1]
+                except (EOFError, OSError):
+                    alive = False
+                if not alive or not worker.process.is_alive():
+                    bury(worker)
+                elif worker.deadline is not None and time.monotonic() >= worker.deadline:
+                    worker.process.kill()
+                    bury(worker, f"timed out after {timeout:g} s")
+    finally:
+        interrupted = sys.exc_info()[0] is not None
+        for worker in workers:
+            worker.stop(kill=interrupted)
+        shutil.rmtree(logs, ignore_errors=True)
+
+
+def run_batch(chain: Chain, paths: list[Path], out_dir: Path, *, jobs: int = 1, timeout: float = DEFAULT_TIMEOUT,
+              resume: bool = False, report: Callable[[str], None] | None = None,
+              **options: Any) -> list[ScanOutcome]:
+    """Process every scan in worker processes; return one outcome per scan in input order.
+
+    Parameters
+    ----------
+    jobs
+        Worker processes, capped at the scans to run and the CPUs available.
+    timeout
+        Seconds a scan may take before its worker is killed (0: no limit).
+    resume
+        Skip scans whose complete output set records the same input and chain hashes.
+
+    Raises
+    ------
+    OutputCollision, ValueError
+        Before anything is written: two scans would share an output name, or an input lies inside
+        the output folder.
+    BatchInterrupted
+        On SIGINT/SIGTERM, after the workers are stopped and the staging folder is removed.
+    """
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     for path in paths:
         if path.resolve().is_relative_to(out_dir.resolve()):
             raise ValueError(f"{path}: input lies inside the output folder {out_dir}; choose another -o")
     stems = output_stems(paths)
     progress = _Progress(len(paths), report)
-    outcomes: list[ScanOutcome] = []
-    if jobs <= 1 or len(paths) <= 1:
-        for path, stem in zip(paths, stems):
-            outcome = process_scan(path, stem, chain, out_dir, **options,
-                                   progress=lambda i, step, p=path: progress.stage(p, i, len(chain), step))
-            outcomes.append(outcome)
-            progress.done(outcome)
-    else:
-        jobs_list = [(str(p), s, str(out_dir), options) for p, s in zip(paths, stems)]
-        context = get_context("spawn")  # open3d and pymeshlab are not fork-safe
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_init_worker,
-                                 initargs=(chain.to_mlx(), chain.source)) as pool:
-            for outcome in pool.map(_work, jobs_list):
-                outcomes.append(outcome)
-                progress.done(outcome)
-    return outcomes
+    chain_hash = chain_sha256(chain)
+    outcomes: dict[int, ScanOutcome] = {}
+    todo = []
+    for index, (path, stem) in enumerate(zip(paths, stems)):
+        done = completed_outcome(path, stem, out_dir, chain_hash) if resume else None
+        if done is None:
+            todo.append(_Job(index, path, stem))
+        else:
+            outcomes[index] = done
+            progress.done(done)
+    ordered = lambda: [outcomes[i] for i in sorted(outcomes)]  # noqa: E731
+    if not todo:
+        return ordered()
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        sweep_stale_staging(out_dir)
+        stage_root = out_dir / f"{STAGING_PREFIX}{os.getpid()}-{secrets.token_hex(4)}"
+        stage_root.mkdir()
+    except OSError as error:
+        for job in todo:
+            outcomes[job.index] = ScanOutcome(str(job.path), job.stem, False,
+                                              f"cannot write in {out_dir}: {error.strerror or error}")
+            progress.done(outcomes[job.index])
+        return ordered()
+
+    def on_done(job: _Job, outcome: ScanOutcome) -> None:
+        if outcome.ok:
+            outcome = _commit(outcome, stage_root / str(job.index), out_dir)
+        outcomes[job.index] = outcome
+        progress.done(outcome)
+
+    def on_stage(job: _Job, step_index: int, name: str) -> None:
+        progress.stage(job.path, step_index, len(chain), name)
+
+    options = {**options, "chain_hash": chain_hash}
+    workers = max(1, min(jobs, len(todo), _cpu_count()))
+    try:
+        with _SignalGuard():
+            try:
+                _run_in_workers(chain, todo, stage_root, jobs=workers, timeout=timeout, options=options,
+                                on_done=on_done, on_stage=on_stage if progress.tty else None)
+            finally:
+                shutil.rmtree(stage_root, ignore_errors=True)
+    except _Interrupted as interrupt:
+        raise BatchInterrupted(interrupt.signum, ordered()) from None
+    return ordered()
 
 
 class _Progress:
@@ -203,13 +714,15 @@ class _Progress:
         filled = width * self.finished // max(self.total, 1)
         return f"[{'#' * filled}{'.' * (width - filled)}] {self.finished}/{self.total}"
 
-    def stage(self, path: Path, step_index: int, steps: int, step: Any) -> None:
+    def stage(self, path: Path, step_index: int, steps: int, name: str) -> None:
         if self.tty:
-            self._emit(f"{self.bar()} {path.name}: {step.name} ({step_index + 1}/{steps})", False)
+            self._emit(f"{self.bar()} {path.name}: {name} ({step_index + 1}/{steps})", False)
 
     def done(self, outcome: ScanOutcome) -> None:
         self.finished += 1
-        if outcome.ok:
+        if outcome.skipped:
+            text = f"{outcome.path}: skipped, outputs up to date"
+        elif outcome.ok:
             text = f"{outcome.path}: ok, {outcome.points_in} -> {outcome.points_out} points, {outcome.seconds:.2f} s"
         else:
             text = f"{outcome.path}: error: {outcome.message}"
@@ -220,10 +733,16 @@ def summary_table(outcomes: list[ScanOutcome]) -> str:
     """A plain-text table: one row per scan."""
     rows = [("scan", "status", "points in", "points out", "seconds")]
     for o in outcomes:
-        rows.append((o.stem, "ok" if o.ok else "FAILED", str(o.points_in) if o.ok else "-",
-                     str(o.points_out) if o.ok else "-", f"{o.seconds:.2f}"))
+        status = "skipped" if o.skipped else "ok" if o.ok else "FAILED"
+        rows.append((o.stem, status, str(o.points_in) if o.ok else "-",
+                     str(o.points_out) if o.ok else "-", "-" if o.skipped else f"{o.seconds:.2f}"))
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     lines = ["  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip() for row in rows]
     failed = sum(not o.ok for o in outcomes)
-    lines.append(f"{len(outcomes) - failed} ok, {failed} failed")
+    skipped = sum(o.skipped for o in outcomes)
+    retried = sum(o.attempts > 1 for o in outcomes)
+    line = f"{len(outcomes) - failed - skipped} ok, {failed} failed"
+    line += f", {skipped} skipped (outputs up to date)" if skipped else ""
+    line += f"; {retried} retried in a new worker after theirs was killed" if retried else ""
+    lines.append(line)
     return "\n".join(lines)
