@@ -189,7 +189,10 @@ def _write_chain(steps, output):
     else:
         from symfilter.plugin.io import atomic_write
 
-        atomic_write(output, text)
+        try:
+            atomic_write(output, text)
+        except OSError as error:
+            _fail(f"cannot write {output}: {error.strerror or error}")
         click.echo(f"wrote {output} ({len(steps)} filters)", err=True)
 
 
@@ -207,34 +210,57 @@ for _spec in registry.specs():
 def report(out_dir):
     """Summarize the JSON reports of a `symfilter run` folder: one row per scan and object."""
     rows = [("scan", "layer", "in", "out", "planes", "corners", "candidates", "accepted", "seconds per stage")]
+    bad = 0
     for path in sorted(out_dir.glob("*.json")):
-        data = json.loads(path.read_text())
-        per_layer: dict[str, dict] = {}
-        for entry in data.get("filters", []):
-            for item in entry.get("explain", []):
-                info = per_layer.setdefault(item.get("layer", "?"), {})
-                if entry["filter"] == "split-planes":
-                    info["planes"] = len(item.get("planes", []))
-                if entry["filter"] == "make-corners":
-                    info["corners"] = item.get("corners", 0)
-                if entry["filter"] == "mirror-complete":
-                    info.update(candidates=len(item.get("candidates", [])), accepted=len(item.get("accepted", [])),
-                                points_out=item.get("points_out"))
-                if entry["filter"] == "symmetry-complete":
-                    rotated = bool(item.get("rotation", {}).get("accepted"))
-                    info.update(candidates=item.get("candidates", "-"), points_out=item.get("points_out"),
-                                points_in=item.get("points_in"),
-                                accepted=f"{len(item.get('accepted', []))}" + (" + axis" if rotated else ""))
-        stages = " ".join(f"{e['filter']}={e['seconds']:.3f}" for e in data.get("filters", []) if "seconds" in e)
-        for layer, info in sorted(per_layer.items()) or [("-", {})]:
-            rows.append((path.stem, layer, str(info.get("points_in", data.get("points_in", ""))),
-                         str(info.get("points_out", data.get("points_out", ""))),
-                         str(info.get("planes", "-")), str(info.get("corners", "-")), str(info.get("candidates", "-")),
-                         str(info.get("accepted", "-")), stages))
-            stages = ""
+        if not path.with_suffix(".ply").is_file():
+            continue  # an incomplete output set (an older version's interrupted run): not a result
+        try:
+            rows += _report_rows(path)
+        except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError, AttributeError) as error:
+            reason = "invalid JSON" if isinstance(error, ValueError) else \
+                "not an object" if isinstance(error, _NotAnObject) else f"{type(error).__name__}: {error}"
+            click.echo(f"symfilter: error: {path}: not a symfilter report ({reason})", err=True)
+            bad += 1
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]) - 1)]
     for row in rows:
         click.echo("  ".join(cell.ljust(w) for cell, w in zip(row, widths)) + "  " + row[-1])
+    if bad:
+        sys.exit(EXIT_SOME_FAILED)
+
+
+class _NotAnObject(TypeError):
+    pass
+
+
+def _report_rows(path: Path) -> list[tuple[str, ...]]:
+    rows = []
+    data = json.loads(path.read_text())
+    if not isinstance(data, dict):
+        raise _NotAnObject()
+    per_layer: dict[str, dict] = {}
+    for entry in data.get("filters", []):
+        for item in entry.get("explain", []):
+            info = per_layer.setdefault(item.get("layer", "?"), {})
+            if entry["filter"] == "split-planes":
+                info["planes"] = len(item.get("planes", []))
+            if entry["filter"] == "make-corners":
+                info["corners"] = item.get("corners", 0)
+            if entry["filter"] == "mirror-complete":
+                info.update(candidates=len(item.get("candidates", [])), accepted=len(item.get("accepted", [])),
+                            points_out=item.get("points_out"))
+            if entry["filter"] == "symmetry-complete":
+                rotated = bool(item.get("rotation", {}).get("accepted"))
+                info.update(candidates=item.get("candidates", "-"), points_out=item.get("points_out"),
+                            points_in=item.get("points_in"),
+                            accepted=f"{len(item.get('accepted', []))}" + (" + axis" if rotated else ""))
+    stages = " ".join(f"{e['filter']}={e['seconds']:.3f}" for e in data.get("filters", []) if "seconds" in e)
+    for layer, info in sorted(per_layer.items()) or [("-", {})]:
+        rows.append((path.stem, layer, str(info.get("points_in", data.get("points_in", ""))),
+                     str(info.get("points_out", data.get("points_out", ""))),
+                     str(info.get("planes", "-")), str(info.get("corners", "-")), str(info.get("candidates", "-")),
+                     str(info.get("accepted", "-")), stages))
+        stages = ""
+    return rows
 
 
 from symfilter.cli import measure as _measure  # noqa: E402,F401  (registers `scan` and `eval`)

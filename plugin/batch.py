@@ -134,7 +134,8 @@ def chain_sha256(chain: Chain) -> str:
 
 
 def _layer_file(index: int, name: str) -> str:
-    return f"{index:02d}-{re.sub(r'[^A-Za-z0-9_.-]+', '_', name)}.ply"
+    # the index keeps names unique, so a long layer name can be cut to stay within NAME_MAX
+    return f"{index:02d}-{re.sub(r'[^A-Za-z0-9_.-]+', '_', name)[:200]}.ply"
 
 
 def result_cloud(doc: Document) -> Cloud:
