@@ -46,6 +46,8 @@ WORKER_NAME = "symfilter-work"
 _EXTERNAL_SIGNALS = (signal.SIGKILL, signal.SIGTERM)
 #: Consecutive workers that die before they are ready, after which the batch gives up on workers.
 _MAX_START_FAILURES = 3
+#: Seconds a new worker may take to report ready (it forks from a preloaded server: milliseconds).
+_START_SECONDS = 120.0
 
 
 class OutputCollision(ValueError):
@@ -274,11 +276,12 @@ def commit_outputs(stage_dir: Path, out_dir: Path, stem: str) -> None:
     try:
         ply.unlink(missing_ok=True)
         if layers.is_dir():
-            step = f"{stem}/"
             os.rename(layers, stage_dir / ".replaced-layers")
+        step = f"{stem}/"
         if (stage_dir / stem).is_dir():
-            step = f"{stem}/"
             os.rename(stage_dir / stem, layers)
+        else:  # a chain that left no layer still gets its (empty) folder: the set is always four
+            layers.mkdir()
         for target in (mlp, report, ply):
             step = target.name
             os.replace(stage_dir / target.name, target)
@@ -455,7 +458,8 @@ class _Worker:
         child.close()
         self.ready = False
         self.job: _Job | None = None
-        self.started = self.deadline = None
+        self.started = None
+        self.deadline = time.monotonic() + _START_SECONDS  # until it reports ready
         self.log_offset = 0
 
     def dispatch(self, job: _Job, stage_dir: Path, stages: bool, timeout: float) -> None:
@@ -596,7 +600,7 @@ def _run_in_workers(chain: Chain, todo: list[_Job], stage_root: Path, *, jobs: i
                     while worker.conn.poll():
                         message = worker.conn.recv()
                         if message[0] == "ready":
-                            worker.ready, start_failures = True, 0
+                            worker.ready, worker.deadline, start_failures = True, None, 0
                         elif message[0] == "stage" and on_stage is not None and worker.job is not None:
                             on_stage(worker.job, message[2], message[3])
                         elif message[0] == "done" and worker.job is not None and message[1] == worker.job.index:
@@ -609,7 +613,7 @@ def _run_in_workers(chain: Chain, todo: list[_Job], stage_root: Path, *, jobs: i
                     bury(worker)
                 elif worker.deadline is not None and time.monotonic() >= worker.deadline:
                     worker.process.kill()
-                    bury(worker, f"timed out after {timeout:g} s")
+                    bury(worker, f"timed out after {timeout:g} s")  # or, before ready, a start failure
     finally:
         interrupted = sys.exc_info()[0] is not None
         for worker in workers:
