@@ -36,8 +36,8 @@ def main():
 
 
 @main.command(epilog="Exit status: 0 all scans ok (or up to date), 1 some scans failed (the others are "
-                     "written), 2 bad chain or usage (nothing is run), 130 interrupted by SIGINT or SIGTERM "
-                     "(finished scans are kept, nothing half-written is left).")
+                     "written), 2 bad chain or usage (nothing is run), 130 interrupted by SIGINT, SIGTERM "
+                     "or SIGHUP (finished scans are kept, nothing half-written is left).")
 @click.argument("chain_file", metavar="CHAIN", type=click.Path(dir_okay=False, path_type=Path))
 @click.argument("inputs", metavar="INPUT...", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option("-o", "--output", "out_dir", type=click.Path(file_okay=False, path_type=Path),
@@ -89,6 +89,9 @@ def run(chain_file, inputs, out_dir, jobs, timeout, resume, reproducible, max_fi
             click.echo(summary_table(interrupt.outcomes))
         click.echo(f"symfilter: {interrupt}; {len(interrupt.outcomes)} of {len(paths)} scans finished, "
                    f"their results are in {out_dir}/", err=True)
+        sys.exit(EXIT_INTERRUPTED)
+    except KeyboardInterrupt:  # before the workers started: nothing was written
+        click.echo("symfilter: interrupted by SIGINT; no scan started", err=True)
         sys.exit(EXIT_INTERRUPTED)
     click.echo(summary_table(outcomes))
     click.echo(f"results in {out_dir}/")

@@ -55,7 +55,7 @@ class OutputCollision(ValueError):
 
 
 class BatchInterrupted(Exception):
-    """SIGINT or SIGTERM stopped the batch; ``outcomes`` holds the scans finished before it."""
+    """SIGINT, SIGTERM or SIGHUP stopped the batch; ``outcomes`` holds the scans finished before it."""
 
     def __init__(self, signum: int, outcomes: list["ScanOutcome"]):
         super().__init__(f"interrupted by {signal.Signals(signum).name}")
@@ -392,7 +392,8 @@ def _context():
 
 
 def _become_worker(log_path: str) -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # a terminal's ^C reaches the whole group; the main process decides
+    for name in ("SIGINT", "SIGHUP"):  # a terminal signals the whole group; the main process decides
+        signal.signal(getattr(signal, name), signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a file size limit becomes an EFBIG error, not a kill
     try:
@@ -506,10 +507,10 @@ class _Interrupted(BaseException):
 
 
 class _SignalGuard:
-    """Turn SIGINT and SIGTERM into _Interrupted in the main thread; a second signal is ignored
+    """Turn SIGINT, SIGTERM and SIGHUP into _Interrupted in the main thread; a second signal is ignored
     while the batch cleans up."""
 
-    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+    SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
     def __enter__(self):
         self.previous = {}
@@ -662,17 +663,6 @@ def run_batch(chain: Chain, paths: list[Path], out_dir: Path, *, jobs: int = 1, 
     ordered = lambda: [outcomes[i] for i in sorted(outcomes)]  # noqa: E731
     if not todo:
         return ordered()
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        sweep_stale_staging(out_dir)
-        stage_root = out_dir / f"{STAGING_PREFIX}{os.getpid()}-{secrets.token_hex(4)}"
-        stage_root.mkdir()
-    except OSError as error:
-        for job in todo:
-            outcomes[job.index] = ScanOutcome(str(job.path), job.stem, False,
-                                              f"cannot write in {out_dir}: {error.strerror or error}")
-            progress.done(outcomes[job.index])
-        return ordered()
 
     def on_done(job: _Job, outcome: ScanOutcome) -> None:
         if outcome.ok:
@@ -685,8 +675,18 @@ def run_batch(chain: Chain, paths: list[Path], out_dir: Path, *, jobs: int = 1, 
 
     options = {**options, "chain_hash": chain_hash}
     workers = max(1, min(jobs, len(todo), _cpu_count()))
+    stage_root = out_dir / f"{STAGING_PREFIX}{os.getpid()}-{secrets.token_hex(4)}"
     try:
         with _SignalGuard():
+            try:
+                out_dir.mkdir(parents=True, exist_ok=True)
+                sweep_stale_staging(out_dir)
+                stage_root.mkdir()
+            except OSError as error:
+                for job in todo:
+                    on_done(job, ScanOutcome(str(job.path), job.stem, False,
+                                             f"cannot write in {out_dir}: {error.strerror or error}"))
+                return ordered()
             try:
                 _run_in_workers(chain, todo, stage_root, jobs=workers, timeout=timeout, options=options,
                                 on_done=on_done, on_stage=on_stage if progress.tty else None)

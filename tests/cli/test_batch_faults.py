@@ -211,7 +211,7 @@ def test_a_worker_killed_from_outside_is_replaced_and_its_scan_retried_once(tmp_
     assert _assert_whole_sets(out) == {"a", "b_slow", "c", "e"}
 
 
-@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
 def test_an_interrupt_stops_workers_leaves_whole_sets_and_exits_130(tmp_path, signum):
     rng = np.random.default_rng(14)
     scans = tmp_path / "scans"
@@ -224,8 +224,8 @@ def test_an_interrupt_stops_workers_leaves_whole_sets_and_exits_130(tmp_path, si
     _busy_worker(batch.process.pid, 0.1)
     helpers = set(_descendants(batch.process.pid))  # workers, forkserver, resource tracker
     assert len(set(_workers(batch.process.pid)) & helpers) == 2
-    if signum == signal.SIGINT:
-        os.killpg(batch.process.pid, signum)  # what ^C in a terminal does: the whole process group
+    if signum != signal.SIGTERM:
+        os.killpg(batch.process.pid, signum)  # what ^C or a closed terminal does: the whole process group
     else:
         os.kill(batch.process.pid, signum)  # the main process only
     code, stdout, stderr = batch.finish()
