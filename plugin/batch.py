@@ -592,6 +592,8 @@ def _run_in_workers(chain: Chain, todo: list[_Job], stage_root: Path, *, jobs: i
             for worker in workers:
                 if worker.ready and worker.job is None and pending:
                     dispatch(worker)
+            if not workers:
+                continue  # nothing to wait for: start workers, or end when the start failures failed all
             deadlines = [w.deadline for w in workers if w.deadline is not None]
             wait_for = max(0.0, min(deadlines) - time.monotonic()) if deadlines else None
             wait([w.conn for w in workers] + [w.process.sentinel for w in workers], wait_for)

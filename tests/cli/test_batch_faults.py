@@ -254,6 +254,22 @@ def test_workers_die_with_a_killed_batch_and_the_next_run_sweeps_its_staging(tmp
     assert _assert_whole_sets(out) == {"s0"}
 
 
+def test_workers_that_cannot_start_fail_the_scans_instead_of_hanging(tmp_path):
+    # a script without the `if __name__ == "__main__"` guard: every worker re-runs it and dies starting
+    _blob(tmp_path / "a.ply", np.random.default_rng(26))
+    script = tmp_path / "unguarded.py"
+    script.write_text(
+        "from pathlib import Path\n"
+        "from symfilter.plugin.batch import run_batch\n"
+        "from symfilter.plugin.mlx import parse_mlx\n"
+        f"outcomes = run_batch(parse_mlx({VOXELIZE!r}), [Path({str(tmp_path / 'a.ply')!r})], "
+        f"Path({str(tmp_path / 'out')!r}), report=print)\n")
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith(f"{tmp_path / 'a.ply'}: error: cannot start a worker process")
+    assert not list((tmp_path / "out").iterdir())
+
+
 # --- writing ------------------------------------------------------------------------------------
 def test_paths_taken_by_files_or_folders_fail_one_scan_each(tmp_path):
     rng = np.random.default_rng(16)
