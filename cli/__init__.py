@@ -195,7 +195,9 @@ def _write_chain(steps, output):
         try:
             atomic_write(output, text)
         except OSError as error:
-            _fail(f"cannot write {output}: {error.strerror or error}")
+            blocking = next((p for p in output.parents if p.exists() and not p.is_dir()), None)
+            _fail(f"cannot write {output}: " + (f"{blocking} is a file, not a folder" if blocking
+                                                 else str(error.strerror or error)))
         click.echo(f"wrote {output} ({len(steps)} filters)", err=True)
 
 

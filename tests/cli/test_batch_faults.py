@@ -458,8 +458,8 @@ def test_chain_output_under_a_file_is_one_line(tmp_path):
     (tmp_path / "file").write_text("")
     result = _run("chain", "-o", str(tmp_path / "file" / "x.mlx"), "voxelize")
     assert result.exit_code == 2
-    assert result.stderr.startswith(f"symfilter: error: cannot write {tmp_path / 'file' / 'x.mlx'}: ")
-    assert result.stderr.count("\n") == 1
+    assert result.stderr == (f"symfilter: error: cannot write {tmp_path / 'file' / 'x.mlx'}: "
+                             f"{tmp_path / 'file'} is a file, not a folder\n")
 
 
 def test_warnings_inside_a_scan_go_to_its_report_not_the_terminal(tmp_path):
