@@ -94,6 +94,7 @@ def run(chain_file, inputs, out_dir, jobs, timeout, resume, reproducible, max_fi
         click.echo("symfilter: interrupted by SIGINT; no scan started", err=True)
         sys.exit(EXIT_INTERRUPTED)
     click.echo(summary_table(outcomes))
+    _record_failures(out_dir, outcomes)
     click.echo(f"results in {out_dir}/")
     if not all(o.ok for o in outcomes):
         sys.exit(EXIT_SOME_FAILED)
@@ -212,8 +213,17 @@ for _spec in registry.specs():
 
 @main.command()
 @click.argument("out_dir", metavar="OUT", type=click.Path(exists=True, file_okay=False, path_type=Path))
-def report(out_dir):
-    """Summarize the JSON reports of a `symfilter run` folder: one row per scan and object."""
+@click.option("--html", "html_path", is_flag=False, flag_value="", default=None, metavar="[REPORT.html]",
+              help="Also write one self-contained HTML page with pictures of every result (default OUT/report.html).")
+@click.option("--no-images", is_flag=True, help="With --html: numbers only (huge folders).")
+@click.option("--jobs", "-j", type=click.IntRange(1, 64), default=1, show_default=True,
+              help="With --html: processes drawing the pictures.")
+def report(out_dir, html_path, no_images, jobs):
+    """Summarize the JSON reports of a `symfilter run` folder: one row per scan and object.
+
+    With --html, also a page to look at: per scan the result from the camera, from behind and from
+    the side (observed grey, synthesized red, the table faint, kept mirror planes translucent), its
+    numbers and the evidence of every judged plane; failed scans and scans with no symmetry apart."""
     rows = [("scan", "layer", "in", "out", "planes", "corners", "candidates", "accepted", "seconds per stage")]
     bad = 0
     for path in sorted(out_dir.glob("*.json")):
@@ -229,8 +239,34 @@ def report(out_dir):
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]) - 1)]
     for row in rows:
         click.echo("  ".join(cell.ljust(w) for cell, w in zip(row, widths)) + "  " + row[-1])
+    if html_path is not None:
+        from symfilter.plugin.html_report import write_report
+
+        try:
+            page = write_report(out_dir, html_path or None, images=not no_images, jobs=jobs)
+        except OSError as error:
+            _fail(f"{html_path or out_dir / 'report.html'}: cannot write the page: {error.strerror or error}")
+        click.echo(f"wrote {page}")
     if bad:
         sys.exit(EXIT_SOME_FAILED)
+
+
+def _record_failures(out_dir: Path, outcomes) -> None:
+    """The run's failed scans in ``OUT/.symfilter-failures.json`` (the HTML report lists them; gone
+    when none failed); a folder the batch could not write keeps its failures on the terminal only."""
+    from symfilter.plugin.html_report import FAILURES_FILE
+    from symfilter.plugin.io import atomic_write
+
+    failed = [{"input": o.path, "stem": o.stem, "message": o.message} for o in outcomes if not o.ok]
+    record = Path(out_dir) / FAILURES_FILE
+    data = (json.dumps(failed, indent=1) + "\n").encode()
+    try:
+        if not failed:
+            record.unlink(missing_ok=True)
+        elif not (record.is_file() and record.read_bytes() == data):  # a rerun that changes nothing writes nothing
+            atomic_write(record, data)
+    except OSError:
+        pass
 
 
 class _NotAnObject(TypeError):

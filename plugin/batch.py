@@ -34,7 +34,7 @@ import numpy as np
 
 from symfilter.plugin.cloud import Cloud, Document
 from symfilter.plugin.io import (DEFAULT_MAX_FILE_MB, DEFAULT_MAX_POINTS, KNOWN_EXTENSIONS, ScanError,
-                                 load_scan, ply_bytes)
+                                 load_scan, ply_bytes, safe_name)
 from symfilter.plugin.mlx import Chain, parse_mlx
 from symfilter.plugin.script import FilterError, run_chain
 
@@ -102,7 +102,7 @@ def output_stems(paths: list[Path]) -> list[str]:
     groups: dict[str, list[int]] = {}
     for index, path in enumerate(paths):
         groups.setdefault(path.stem.casefold(), []).append(index)
-    stems = [p.stem for p in paths]
+    stems = [safe_name(p.stem) for p in paths]  # a non-UTF-8 name must still fit a JSON, an .mlp and a PLY header
     for members in groups.values():
         if len(members) == 1:
             continue
@@ -110,7 +110,7 @@ def output_stems(paths: list[Path]) -> list[str]:
         common = os.path.commonpath(absolute)
         for i, full in zip(members, absolute):
             relative = Path(os.path.relpath(full, common)).as_posix()
-            stems[i] = f"{paths[i].stem}-{hashlib.sha256(relative.encode()).hexdigest()[:8]}"
+            stems[i] = f"{safe_name(paths[i].stem)}-{hashlib.sha256(os.fsencode(relative)).hexdigest()[:8]}"
     owner: dict[str, int] = {}
     for index, stem in enumerate(stems):
         if stem.startswith(STAGING_PREFIX) or not stem.strip(". "):

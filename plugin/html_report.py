@@ -24,6 +24,8 @@ import numpy as np
 
 GROUPS = (("failed", "Failed"), ("refused", "No symmetry accepted"), ("completed", "Completed"))
 COMPLETION_FILTERS = ("symmetry-complete", "mirror-complete")
+#: Where ``symfilter run`` lists the scans that failed (hidden: never a scan's own output name).
+FAILURES_FILE = ".symfilter-failures.json"
 
 
 @dataclass
@@ -53,6 +55,8 @@ def read_entry(out_dir: Path, report_path: Path) -> ScanEntry:
         data = json.loads(report_path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, ValueError) as error:
         return ScanEntry(stem, "failed", message=f"unreadable report {report_path.name}: {error}")
+    if not isinstance(data, dict):
+        return ScanEntry(stem, "failed", message=f"{report_path.name} is not a symfilter report")
     ply = out_dir / f"{stem}.ply"
     mlp = out_dir / f"{stem}.mlp"
     entry = ScanEntry(stem, "refused", input=str(data.get("input", "")), points_in=int(data.get("points_in", 0)),
@@ -115,10 +119,10 @@ def _picture_job(args: tuple[str, ScanEntry, int]) -> bytes | None:
 
 def collect(out_dir: Path, failures: Sequence[tuple[str, str]] = ()) -> list[ScanEntry]:
     """Every scan of ``out_dir`` (one ``<stem>.json`` each) plus ``failures`` [(input, message)]
-    (from the run's own summary, when given or found as ``failed.json``)."""
+    (when not given: the last run's, from :data:`FAILURES_FILE`)."""
     out_dir = Path(out_dir)
-    entries = [read_entry(out_dir, path) for path in sorted(out_dir.glob("*.json")) if path.name != "failed.json"]
-    recorded = out_dir / "failed.json"
+    entries = [read_entry(out_dir, path) for path in sorted(out_dir.glob("*.json")) if not path.name.startswith(".")]
+    recorded = out_dir / FAILURES_FILE
     if not failures and recorded.is_file():
         try:
             failures = [(str(f["input"]), str(f["message"])) for f in json.loads(recorded.read_text("utf-8"))]

@@ -22,6 +22,7 @@ from symfilter.cli import main
 from symfilter.plugin import Cloud
 from symfilter.plugin.batch import STAGING_PREFIX, WORKER_NAME, OutputCollision, output_stems
 from symfilter.plugin.io import ply_bytes, save_ply
+from symfilter.plugin.html_report import FAILURES_FILE
 
 HULL = '<FilterScript><filter name="Convex Hull"/></FilterScript>'
 VOXELIZE = '<FilterScript><filter name="Voxelize"/></FilterScript>'
@@ -64,7 +65,7 @@ def _errors(text: str) -> list[str]:
 def _state(folder: Path) -> dict[str, tuple[int, int, str]]:
     """Every path under ``folder`` with inode, mtime and content hash: any write changes it."""
     state = {}
-    for path in sorted(folder.rglob("*")):
+    for path in sorted(folder.rglob("*")):  # the run's failure record included: a resume must not rewrite it
         info = path.stat()
         digest = hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else "dir"
         state[str(path.relative_to(folder))] = (info.st_ino, info.st_mtime_ns, digest)
@@ -81,7 +82,7 @@ def _assert_whole_sets(out: Path) -> set[str]:
         listed = [line.split('filename="')[1].split('"')[0] for line in (out / f"{stem}.mlp").read_text().splitlines()
                   if 'filename="' in line]
         assert sorted(listed) == sorted(f"{stem}/{p.name}" for p in (out / stem).iterdir())
-    others = {p.name.rsplit(".", 1)[0] if p.is_file() else p.name for p in out.iterdir()}
+    others = {p.name.rsplit(".", 1)[0] if p.is_file() else p.name for p in out.iterdir() if p.name != FAILURES_FILE}
     assert others == stems, others - stems  # no .json, .mlp or layer folder without its .ply
     return stems
 

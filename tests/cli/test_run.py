@@ -110,7 +110,7 @@ def test_same_input_and_chain_give_byte_identical_outputs(tmp_path, scans):
     _run("run", "--reproducible", str(chain), str(scans), "-o", str(second))
     _run("run", "--reproducible", "--jobs", "2", str(chain), str(scans), "-o", str(parallel))
     assert _digest(first) == _digest(second) == _digest(parallel)
-    assert len(_digest(first)) == 3 * 4  # ply, mlp, json, one layer file per good scan
+    assert len(_digest(first)) == 3 * 4 + 1  # ply, mlp, json, one layer file per good scan; the failure record
 
 
 BAD_CHAINS = {
@@ -178,3 +178,17 @@ def test_report_summarizes_a_run_of_the_thesis_chain(tmp_path):
     row = table[1].split()
     assert row[0] == "box" and row[4] == "3" and row[7] == "3"  # 3 planes found, 3 mirrors accepted
     assert "mirror-complete=" in table[1]
+
+
+def test_a_scan_whose_name_is_not_utf8_gets_escaped_outputs(tmp_path):
+    import os
+
+    folder = tmp_path / "in"
+    folder.mkdir()
+    name = os.fsdecode(b"pyr\xfe.ply")
+    (folder / name).write_bytes((Path(__file__).resolve().parents[2] / "samples" / "scans" / "pyramid.ply").read_bytes())
+    result = CliRunner().invoke(main, ["run", str(Path(__file__).resolve().parents[2] / "samples" / "chains" / "thesis.mlx"),
+                                       str(folder), "-o", str(tmp_path / "out")])
+    assert result.exit_code == 0, result.output
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["pyr\\xfe", "pyr\\xfe.json", "pyr\\xfe.mlp",
+                                                                      "pyr\\xfe.ply"]

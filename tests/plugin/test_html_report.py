@@ -80,3 +80,23 @@ def test_page_opens_in_headless_chromium_with_every_scan_and_image(run_folder, t
 def test_no_images_leaves_them_out(run_folder, tmp_path):
     page = write_report(run_folder, tmp_path / "plain.html", images=False)
     assert "<img" not in page.read_text() and "id='scan-cylinder'" in page.read_text()
+
+
+def test_cli_report_html_lists_the_failed_scans_of_the_run(tmp_path):
+    from click.testing import CliRunner
+
+    from symfilter.cli import main
+
+    scans = tmp_path / "scans"
+    scans.mkdir()
+    (scans / "good.ply").write_bytes((ROOT / "samples" / "scans" / "pyramid.ply").read_bytes())
+    (scans / "bad.ply").write_bytes(b"ply\nformat ascii 1.0\nelement vertex 5\n")
+    out = tmp_path / "out"
+    run = CliRunner().invoke(main, ["run", str(ROOT / "samples" / "chains" / "symfilter.mlx"), str(scans), "-o", str(out)])
+    assert run.exit_code == 1
+    result = CliRunner().invoke(main, ["report", str(out), "--html", "--no-images"])
+    assert result.exit_code == 0, result.output
+    text = (out / "report.html").read_text()
+    assert "1 completed, 0 with no symmetry accepted, 1 failed" in text
+    failed = text[text.index("id='group-failed'"):text.index("id='group-completed'")]
+    assert "bad.ply" in failed and "good" not in failed
