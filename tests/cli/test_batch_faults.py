@@ -8,9 +8,11 @@ import hashlib
 import json
 import os
 import resource
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -300,19 +302,39 @@ def test_an_output_folder_that_cannot_be_made_fails_every_scan_in_one_line(tmp_p
     assert "Traceback" not in result.stderr + result.stdout
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root ignores file permissions")
 def test_a_read_only_output_folder_fails_every_scan_in_one_line(tmp_path):
-    _blob(tmp_path / "a.ply", np.random.default_rng(18))
-    out = tmp_path / "out"
-    out.mkdir()
-    out.chmod(0o555)
+    """As an unprivileged user (root ignores permissions: as root, the CLI runs as `nobody`)."""
+    as_root = os.geteuid() == 0
+    if as_root and shutil.which("setpriv") is None:
+        pytest.skip("running as root without setpriv to become an unprivileged user")
+    folder = Path(tempfile.mkdtemp(prefix="sf-ro-", dir="/tmp")) if as_root else tmp_path
     try:
-        result = _run("run", str(_chain(tmp_path, VOXELIZE)), str(tmp_path / "a.ply"), "-o", str(out))
+        folder.chmod(0o755)
+        _blob(folder / "a.ply", np.random.default_rng(18))
+        (folder / "a.ply").chmod(0o644)
+        chain = _chain(folder, VOXELIZE)
+        chain.chmod(0o644)
+        out = folder / "out"
+        out.mkdir()
+        out.chmod(0o555)
+        command = [sys.executable, "-c", "from symfilter.cli import main; main()", "run", str(chain),
+                   str(folder / "a.ply"), "-o", str(out)]
+        if as_root:
+            home = folder / "home"
+            home.mkdir(mode=0o777)
+            home.chmod(0o777)
+            command = ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", *command]
+            env = {**os.environ, "HOME": str(home)}
+        else:
+            env = dict(os.environ)
+        result = subprocess.run(command, capture_output=True, text=True, timeout=300, env=env, cwd=folder)
+        assert result.returncode == 1, result.stderr
+        assert _errors(result.stderr) == [f"{folder / 'a.ply'}: error: cannot write in {out}: Permission denied"]
+        assert not list(out.iterdir())
     finally:
-        out.chmod(0o755)
-    assert result.exit_code == 1
-    assert _errors(result.stderr) == [f"{tmp_path / 'a.ply'}: error: cannot write in {out}: Permission denied"]
-    assert not list(out.iterdir())
+        if as_root:
+            (folder / "out").chmod(0o755)
+            shutil.rmtree(folder, ignore_errors=True)
 
 
 def test_a_full_disk_fails_the_scan_that_does_not_fit(tmp_path):
