@@ -9,13 +9,14 @@ here, in this process, because the benchmark keeps no predictions.
 
 from __future__ import annotations
 
-import base64
 import html
 from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
 from scipy.spatial import cKDTree
+
+from symfilter.plugin.html_report import DECODED_SCRIPT, img_tag
 
 WORST = 10
 
@@ -77,15 +78,11 @@ def _page(columns: Sequence[tuple[str, list[tuple[dict, bytes]]]]) -> str:
                 cells.append("<td></td>")
                 continue
             row, png = column[rank]
-            cells.append(f"<td><img alt='{esc(row['case'])}' src='data:image/png;base64,{base64.b64encode(png).decode()}'>"
-                         f"<br>{esc(row['case'])}<br>F@1% {row['fscore']:.3f} · P {row['precision']:.2f} · "
+            cells.append(f"<td>{img_tag(png, row['case'])}<br>{esc(row['case'])}<br>F@1% {row['fscore']:.3f} · P {row['precision']:.2f} · "
                          f"unseen R {row['unseen_recall']:.2f}{'' if row['status'] == 'ok' else ' · ' + esc(row['status'])}</td>")
         body.append(f"<tr><th>{rank + 1}</th>{''.join(cells)}</tr>")
     return ("<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>symfilter benchmark: worst scans</title>"
             "<style>body{font-family:sans-serif}td{vertical-align:top;font-size:75%;border-top:1px solid #ccc}"
             "img{width:380px}</style></head><body><h1>Worst reporting-half scans per method (lowest F@1%)</h1>"
             "<p>grey: within one scan spacing of an observed point; red: added by the method; blue-grey: table.</p>"
-            f"<table><tr><th></th>{head}</tr>{''.join(body)}</table>"
-            "<script>window.addEventListener('load',function(){var i=Array.from(document.images);"
-            "document.body.dataset.imagesDecoded=i.filter(function(x){return x.complete&&x.naturalWidth>0}).length"
-            "+'/'+i.length});</script></body></html>\n")
+            f"<table><tr><th></th>{head}</tr>{''.join(body)}</table>{DECODED_SCRIPT}</body></html>\n")

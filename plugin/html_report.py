@@ -22,6 +22,10 @@ from typing import Any, Sequence
 
 import numpy as np
 
+#: Records on ``<body data-images-decoded="k/n">`` how many of the page's images decoded (tests read it).
+DECODED_SCRIPT = ("<script>window.addEventListener('load',function(){var i=Array.from(document.images);"
+                  "document.body.dataset.imagesDecoded=i.filter(function(x){return x.complete&&x.naturalWidth>0})"
+                  ".length+'/'+i.length});</script>")
 GROUPS = (("failed", "Failed"), ("refused", "No symmetry accepted"), ("completed", "Completed"))
 COMPLETION_FILTERS = ("symmetry-complete", "mirror-complete")
 #: Where ``symfilter run`` lists the scans that failed (hidden: never a scan's own output name).
@@ -201,11 +205,15 @@ def page(entries: Sequence[ScanEntry], pictures: Sequence[bytes | None], mlp_pre
         "n=r.every(function(x){return x.cells[c].textContent===''||!isNaN(x.cells[c].textContent)});"
         "r.sort(function(a,d){var x=a.cells[c].textContent,y=d.cells[c].textContent;return n?(+x)-(+y):"
         "x.localeCompare(y)});r.forEach(function(x){b.appendChild(x)})}"
-        "document.querySelectorAll('#summary th').forEach(function(h,i){h.onclick=function(){sortBy(i)}});"
-        "window.addEventListener('load',function(){var i=Array.from(document.images);document.body.dataset."
-        "imagesDecoded=i.filter(function(x){return x.complete&&x.naturalWidth>0}).length+'/'+i.length});</script>")
+        "document.querySelectorAll('#summary th').forEach(function(h,i){h.onclick=function(){sortBy(i)}});</script>")
+    parts.append(DECODED_SCRIPT)
     parts.append("</body></html>\n")
     return "\n".join(parts)
+
+
+def img_tag(png: bytes, alt: str) -> str:
+    """An ``<img>`` holding ``png`` itself (a data URI): the page needs no files beside it."""
+    return f"<img alt='{html.escape(alt)}' src='data:image/png;base64,{base64.b64encode(png).decode()}'>"
 
 
 def _section(entry: ScanEntry, png: bytes | None, mlp_prefix: str) -> str:
@@ -219,7 +227,7 @@ def _section(entry: ScanEntry, png: bytes | None, mlp_prefix: str) -> str:
     if entry.message:
         out.append(f"<p class='warn'>{esc(entry.message)}</p>")
     if png is not None:
-        out.append(f"<img alt='{esc(entry.stem)}' src='data:image/png;base64,{base64.b64encode(png).decode()}'>")
+        out.append(img_tag(png, entry.stem))
     if entry.ply:
         stages = ", ".join(f"{esc(name)} {sec:.3f} s" for name, sec in entry.stages)
         out.append(f"<p><span class='key'>points</span> {entry.points_in} in → {entry.points_out} out "
