@@ -64,8 +64,8 @@ def symmetry_complete(
         "Count points that map off the object's silhouette as seen empty (an isolated object); turn off "
         "when other objects may hide parts of it.")] = True,
     fill_bottom: Annotated[bool, Param(
-        "Add the completed object's footprint on meta['support_plane'] (the unseen bottom) when a symmetry "
-        "was kept.")] = True,
+        "Close the unseen bottom on meta['support_plane'] where the completed object touches it (inside its "
+        "outline and the hull of its lowest points) when a symmetry was kept.")] = True,
     plane_layer: Annotated[bool, Param("Also return an 'aux' mesh layer with one square per kept plane.")] = True,
 ) -> Cloud | list[Cloud]:
     """Complete an object by the symmetries its single view supports, and only those.
@@ -97,7 +97,8 @@ def symmetry_complete(
        where the camera could not see, counted against what was kept before. A kept plane
        mirrors everything so far, so planes compose (a box's eight octants from three planes).
     4. With a support plane (from ``separate``), space under it is seen empty, and the object's
-       footprint on it closes the bottom (the thesis's future work).
+       footprint on it closes the bottom (the thesis's future work): inside its outline, where it
+       touches the plane (a can's base, a ball's cap, not a ball's shadow).
 
     Examples
     --------
