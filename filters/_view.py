@@ -77,10 +77,15 @@ class DepthView:
         self.outside_pixels = 2.0
         off = ndimage.distance_transform_edt(~self.mask) / self.outside_pixels
         self.outside_penalty = np.minimum(off, 1.0)
+        # flat copies for classify's per-pixel lookups (it runs hundreds of times per scan)
+        self._mask_flat, self._near_flat, self._far_flat = self.mask.ravel(), self.near.ravel(), self.far.ravel()
+        self._normals_flat = self.normals.reshape(-1, 3)
+        self._penalty_flat = self.outside_penalty.ravel()
 
     def ignore_silhouette(self) -> None:
         """Points off the silhouette become unknown, not seen empty (other objects may hide them)."""
         self.outside_penalty = np.zeros_like(self.outside_penalty)
+        self._penalty_flat = self.outside_penalty.ravel()
 
     def _project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Camera-frame coordinates (m, 3), image coordinates (m, 2) in tan units, in-front flags (m,)."""
@@ -110,16 +115,16 @@ class DepthView:
         inside = ahead & (cells[:, 0] >= 0) & (cells[:, 0] < self.shape[0]) & (cells[:, 1] >= 0) & (cells[:, 1] < self.shape[1])
         flat = np.where(inside, cells[:, 0] * self.shape[1] + cells[:, 1], 0)
         ranges = np.sqrt(np.einsum("ij,ij->i", local, local))
-        inside &= self.mask.ravel()[flat]
-        near = self.near.ravel()[flat]
+        inside &= self._mask_flat[flat]
+        near = self._near_flat[flat]
         front = near - self.tolerance - ranges
         kind = np.full(len(points), OUTSIDE, dtype=np.int8)
         kind[inside] = HIDDEN
         kind[inside & (front > 0)] = FREE
-        on = inside & (front <= 0) & (ranges <= self.far.ravel()[flat] + self.tolerance)
+        on = inside & (front <= 0) & (ranges <= self._far_flat[flat] + self.tolerance)
         kind[on] = SURFACE
         violation = np.where(inside, np.clip(front / self.tolerance, 0.0, 1.0),
-                             np.where(ahead, self.outside_penalty.ravel()[flat], 1.0))
+                             np.where(ahead, self._penalty_flat[flat], 1.0))
         violation[~inside & ~ahead] = 1.0
         agree = on
         if normals is not None:
@@ -127,6 +132,6 @@ class DepthView:
             # (the inside of a cup's near wall, just behind its outside): unknown, not a mismatch
             back = on & (np.einsum("ij,ij->i", normals, local @ self.basis) > 0)
             kind[back] = HIDDEN
-            agree = on & ~back & (np.einsum("ij,ij->i", normals, self.normals.reshape(-1, 3)[flat])
+            agree = on & ~back & (np.einsum("ij,ij->i", normals, self._normals_flat[flat])
                                   >= np.cos(np.radians(max_angle_deg)))
         return kind, agree, violation
