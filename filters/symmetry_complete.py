@@ -52,10 +52,10 @@ def symmetry_complete(
         "the axis) exceeds this.", range=(0.0, 1.0))] = 0.12,
     min_rings: Annotated[float, Param(
         "Refuse a rotation unless this share of the swept surface lies on rings whose visible part agrees "
-        "with the scan (the rings of a handle do not).", range=(0.0, 1.0))] = 0.85,
+        "with the scan (the rings of a handle do not).", range=(0.0, 1.0))] = 0.8,
     max_axis_violation: Annotated[float, Param(
         "Refuse a rotation when more than this share of the kept rings lands in space seen empty.",
-        range=(0.0, 1.0))] = 0.04,
+        range=(0.0, 1.0))] = 0.05,
     directions: Annotated[int, Param(
         "Plane normals sampled on the half sphere, besides those the data suggest (face normals, their "
         "bisectors, the support plane's normal and its perpendiculars, principal axes).",
