@@ -33,22 +33,11 @@ def load(path: str | os.PathLike):
 
 
 def _current_layer(meshset) -> Any:
-    from symfilter.plugin.cloud import Cloud
-    from symfilter.plugin.io import KNOWN_EXTENSIONS
-    from symfilter.plugin.meshlab import SCALAR_ATTRS, _read_scalar
+    """The current mesh as a Cloud (selection, quality, our attributes; pending matrix applied)."""
+    from symfilter.plugin.meshlab import MeshLabSession
 
-    mesh = meshset.current_mesh()
-    label = mesh.label() or "layer"
-    # pymeshlab labels a loaded mesh by its file name; our layers are named by the stem
-    name = label.rsplit(".", 1)[0] if "." + label.rsplit(".", 1)[-1].lower() in KNOWN_EXTENSIONS else label
-    cloud = Cloud.from_meshlab(mesh, name=name)
-    attrs = {}
-    for key in SCALAR_ATTRS:
-        values = _read_scalar(mesh, key)
-        if values is not None and len(values) == len(cloud):
-            attrs[key] = values.astype("uint8" if key in ("synthesized", "edge") else "int32")
-    viewpoint = getattr(meshset, "_symfilter_viewpoint", None)
-    return cloud.replace(attrs=attrs, viewpoint=viewpoint)
+    doc = MeshLabSession.adopt(meshset, getattr(meshset, "_symfilter_viewpoint", None)).to_document()
+    return doc.layers[doc.current]
 
 
 def _add_layers(meshset, layers) -> None:
@@ -81,19 +70,23 @@ def apply_filter(meshset, name: str, *, keep_input: bool = True, **params: Any) 
 def run_chain_on_meshset(meshset, chain, *, keep_input: bool = True):
     """Run a chain (an .mlx path or a :class:`~symfilter.plugin.mlx.Chain`) on the current mesh.
 
-    The final layers are added to ``meshset``; returns the per-filter report entries.
+    By default the final layers are added to ``meshset`` after its own. With
+    ``keep_input=False`` the chain runs in place, as pymeshlab's ``apply_filter_script`` does:
+    MeshLab built-ins act on the MeshSet itself (its layers, selections, matrices), and where one
+    of our filters runs, its outputs replace the layers. Returns the per-filter report entries.
     """
     from symfilter.plugin.cloud import Document
+    from symfilter.plugin.meshlab import MeshLabSession
     from symfilter.plugin.mlx import Chain, read_mlx
     from symfilter.plugin.script import run_chain
 
     if not isinstance(chain, Chain):
         chain = read_mlx(chain)
-    source_id = meshset.current_mesh_id()
-    doc, entries = run_chain(Document([_current_layer(meshset)]), list(chain.steps))
     if not keep_input:
-        meshset.set_current_mesh(source_id)
-        meshset.delete_current_mesh()
+        session = MeshLabSession.adopt(meshset, getattr(meshset, "_symfilter_viewpoint", None))
+        _, entries = run_chain(None, list(chain.steps), session=session)
+        return entries
+    doc, entries = run_chain(Document([_current_layer(meshset)]), list(chain.steps))
     _add_layers(meshset, doc.layers)
     return entries
 

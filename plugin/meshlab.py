@@ -4,6 +4,7 @@ and Cloud <-> MeshSet conversion. The one place pymeshlab's naming rules live.""
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import os
@@ -20,8 +21,8 @@ from symfilter.plugin.io import kept_cwd, safe_name
 from symfilter.plugin.params import ParamError, parse_float, parse_int
 from symfilter.plugin.script import FilterError
 
-#: attributes we mirror into MeshLab custom per-vertex scalars
-SCALAR_ATTRS = ("object", "synthesized", "plane", "edge")
+#: our per-vertex attributes and their dtypes, read back from MeshLab custom per-vertex scalars
+SCALAR_ATTRS = {"object": "int32", "synthesized": "uint8", "plane": "int32", "edge": "uint8"}
 
 
 def _norm(text: str) -> str:
@@ -199,9 +200,24 @@ def _checked_value(param: BuiltinParam, attrib: dict[str, str]) -> Any:
         raise ParamError(f"type {kind!r} does not fit pymeshlab's {param.kind} parameter "
                          f"(write type {param.accepts[0]!r}; default {param.default})")
     value = _parse_param(attrib)
-    if param.bounds is not None and not param.bounds[0] <= value <= param.bounds[1]:
-        raise ParamError(f"must be in [{param.bounds[0]:g}, {param.bounds[1]:g}]: {value:g}")
+    bounds = _bounds(param, attrib)
+    if bounds is not None and not bounds[0] <= value <= bounds[1]:
+        raise ParamError(f"must be in [{bounds[0]:g}, {bounds[1]:g}]: {value:g}")
     return value
+
+
+def _bounds(param: BuiltinParam, attrib: dict[str, str]) -> tuple[float, float] | None:
+    """The range a RichDynamicFloat value must lie in: the script's own min/max (MeshLab computes
+    them on the mesh the script was saved from), else pymeshlab's unless computed on its cube
+    from a property the cube lacks (a range such as [0, 0] for face quality)."""
+    if param.bounds is None:
+        return None
+    if "min" in attrib and "max" in attrib:
+        try:
+            return parse_float(attrib["min"]), parse_float(attrib["max"])
+        except ValueError:
+            raise ParamError(f"min={attrib['min']!r} or max={attrib['max']!r} is not a number") from None
+    return param.bounds if param.bounds[0] < param.bounds[1] else None
 
 
 @dataclass(frozen=True, eq=False)
@@ -212,6 +228,7 @@ class MeshLabStep:
     python_name: str
     params: tuple[dict[str, str], ...] = ()  # the <Param> attributes as read, for lossless writing
     kwargs: dict[str, Any] = field(default_factory=dict)
+    mesh_params: tuple[str, ...] = ()  # pymeshlab names of the RichMesh (mesh id) parameters
 
     @property
     def name(self) -> str:
@@ -228,7 +245,7 @@ class MeshLabStep:
         if python_name is None:
             raise KeyError(label)
         known = builtin_signature(python_name)
-        kwargs = {}
+        kwargs, mesh_params = {}, []
         for attrib in params:
             raw = attrib.get("name", "")
             key = _norm(raw)
@@ -241,50 +258,240 @@ class MeshLabStep:
                 kwargs[match] = _checked_value(known[match], attrib)
             except ParamError as error:
                 raise ParamError(f"parameter {raw!r}: {error}") from None
-        return cls(label, python_name, tuple(dict(p) for p in params), kwargs)
+            if attrib.get("type") == "RichMesh":
+                if kwargs[match] < 0:
+                    raise ParamError(f"parameter {raw!r}: mesh id {kwargs[match]} is negative")
+                mesh_params.append(match)
+        return cls(label, python_name, tuple(dict(p) for p in params), kwargs, tuple(mesh_params))
 
     def mlx_params(self) -> list[dict[str, str]]:
         return [dict(p) for p in self.params]
 
+    def new_session(self) -> "MeshLabSession":
+        return MeshLabSession()
+
     def run(self, doc: Document) -> tuple[Document, dict[str, Any]]:
+        """Run on ``doc`` alone (a chain keeps one session across consecutive built-ins)."""
+        session = MeshLabSession()
+        session.load(doc)
+        entry = self.run_in(session)
+        return session.to_document(), entry
+
+    def run_in(self, session: "MeshLabSession") -> dict[str, Any]:
+        """Apply the filter in ``session``'s MeshSet, once per object layer, that layer current."""
+        session.apply(self)
+        return {"params": {p.get("name", ""): {k: v for k, v in p.items() if k not in ("name", "description", "tooltip")}
+                           for p in self.params}, "explain": [], "python_name": self.python_name}
+
+
+#: per-vertex attributes with a native MeshLab counterpart (not mirrored as custom scalars)
+SELECTION_ATTR, QUALITY_ATTR = "selected", "quality"
+
+
+@dataclass(frozen=True)
+class _LayerInfo:
+    """What a MeshSet mesh cannot hold of one of our layers."""
+
+    name: str
+    role: str
+    viewpoint: np.ndarray | None = None
+    meta: dict[str, Any] = field(default_factory=dict)
+    attr_dtypes: dict[str, Any] = field(default_factory=dict)  # attrs mirrored as custom scalars
+    origin: Cloud | None = None  # the layer as it entered: attrs move by nearest vertex when vertices change
+
+
+class MeshLabSession:
+    """One live pymeshlab MeshSet in which consecutive MeshLab built-ins run, as in MeshLab.
+
+    The layer stack, the current layer, selections, pending matrices, normals, face flags, quality
+    and colours stay exactly as MeshLab leaves them between built-ins. :meth:`load` and
+    :meth:`to_document` are the boundary with our filters: they carry what a :class:`Cloud` can
+    hold (vertex selection as the ``selected`` attribute, vertex quality as ``quality``, normals,
+    colours, our attributes as custom per-vertex scalars, one layer per mesh in id order).
+    A pending matrix is applied when leaving (our filters see the mesh where MeshLab shows it).
+    Face selection and face quality do not cross the boundary: our filters rebuild or drop faces.
+    """
+
+    def __init__(self, meshset=None):
         import pymeshlab
 
-        layers = []
-        for layer in doc.layers:
-            if layer.role != "object":
-                layers.append(layer)
+        self.meshset = pymeshlab.MeshSet() if meshset is None else meshset
+        self.layers: dict[int, _LayerInfo] = {}
+        self.source = ""
+
+    @classmethod
+    def adopt(cls, meshset, viewpoint: np.ndarray | None = None) -> "MeshLabSession":
+        """A session on an existing MeshSet, kept in place: its current mesh is the object layer
+        (seen from ``viewpoint``), the others are ``aux``."""
+        session = cls(meshset)
+        current = meshset.current_mesh_id() if meshset.mesh_number() else -1
+        for mesh_id in session.mesh_ids():
+            mesh = meshset.mesh(mesh_id)
+            dtypes = {key: np.dtype(dtype) for key, dtype in SCALAR_ATTRS.items() if _read_scalar(mesh, key) is not None}
+            is_current = mesh_id == current
+            session.layers[mesh_id] = _LayerInfo(_layer_name(mesh.label()) or "layer",
+                                                 "object" if is_current else "aux",
+                                                 viewpoint if is_current else None, attr_dtypes=dtypes)
+        return session
+
+    def mesh_ids(self) -> list[int]:
+        ids, candidate = [], 0
+        while len(ids) < self.meshset.mesh_number():
+            if self.meshset.mesh_id_exists(candidate):
+                ids.append(candidate)
+            candidate += 1
+        return ids
+
+    def load(self, doc: Document) -> None:
+        """Replace the MeshSet's contents with ``doc``'s layers (ids 0..n-1 in layer order)."""
+        self.meshset.clear()
+        self.layers = {}
+        self.source = doc.source
+        for cloud in doc.layers:
+            add_layer(self.meshset, cloud)
+            mesh_id = self.meshset.current_mesh_id()
+            self.layers[mesh_id] = _LayerInfo(
+                cloud.name, cloud.role, cloud.viewpoint, dict(cloud.meta),
+                {k: v.dtype for k, v in cloud.attrs.items() if k not in (SELECTION_ATTR, QUALITY_ATTR)}, cloud)
+        ids = self.mesh_ids()
+        if ids:
+            self.meshset.set_current_mesh(ids[min(max(doc.current, 0), len(ids) - 1)])
+
+    def describe(self) -> str:
+        return ", ".join(f"{i} {self.layers[i].name!r}" for i in self.mesh_ids()) or "none"
+
+    def apply(self, step: MeshLabStep) -> None:
+        import pymeshlab
+
+        targets = [i for i in self.mesh_ids() if self.layers[i].role == "object"]
+        for target in targets:
+            if not self.meshset.mesh_id_exists(target):
                 continue
-            meshset = to_meshset([layer])
+            info = self.layers[target]
+            where = f"{step.label} on layer {info.name!r}"
+            for key in step.mesh_params:
+                if not self.meshset.mesh_id_exists(step.kwargs[key]):
+                    raise FilterError(f"{where}: {key} names mesh {step.kwargs[key]}, which does not exist "
+                                      f"(layers: {self.describe()})")
+            self.meshset.set_current_mesh(target)
+            before = set(self.mesh_ids())
             try:
                 with kept_cwd():
-                    meshset.apply_filter(self.python_name, **self.kwargs)
-            except pymeshlab.PyMeshLabException as error:
+                    self.meshset.apply_filter(step.python_name, **step.kwargs)
+            except (pymeshlab.PyMeshLabException, pymeshlab.MissingComponentException) as error:
                 message = " ".join(str(error).split())
-                raise FilterError(f"{self.label} on layer {layer.name!r}: {message}") from None
-            layers.extend(from_meshset(meshset, layer))
-        doc = Document(layers, current=max(0, len(layers) - 1), source=doc.source)
-        return doc, {"params": {p.get("name", ""): {k: v for k, v in p.items() if k not in ("name", "description", "tooltip")}
-                                for p in self.params}, "explain": [], "python_name": self.python_name}
+                raise FilterError(f"{where}: {message}") from None
+            after = self.mesh_ids()
+            for new in (i for i in after if i not in before):
+                # a layer a filter creates inherits what the filter ran on (viewpoint, attributes)
+                self.layers[new] = dataclasses.replace(info, name=_layer_name(self.meshset.mesh(new).label()),
+                                                       role="aux")
+            if not after:
+                raise FilterError(f"{where}: no layer is left")
+            current = self.meshset.current_mesh_id()
+            if current != target:
+                # MeshLab moved the current layer (new layer, deleted mesh): it carries on as the object
+                moved = self.layers[current]
+                self.layers[current] = dataclasses.replace(moved, name=info.name, role=info.role)
+                if target in after:
+                    self.layers[target] = dataclasses.replace(
+                        info, name=_layer_name(self.meshset.mesh(target).label()) or info.name, role="aux")
+            self.layers = {i: self.layers[i] for i in after}
+            if self.meshset.current_mesh().vertex_number() == 0:
+                raise FilterError(f"{where}: the layer is left empty")
+
+    def layer_summary(self) -> list[dict[str, Any]]:
+        summary = []
+        for mesh_id in self.mesh_ids():
+            mesh, info = self.meshset.mesh(mesh_id), self.layers[mesh_id]
+            summary.append({"name": info.name, "role": info.role, "points": mesh.vertex_number(),
+                            "faces": mesh.face_number()})
+        return summary
+
+    def to_document(self) -> Document:
+        """The layers as Clouds, in MeshSet id order; the MeshSet itself is left unchanged."""
+        ids = self.mesh_ids()
+        layers = [self._cloud(i) for i in ids]
+        current = ids.index(self.meshset.current_mesh_id()) if ids else 0
+        return Document(layers, current=current, source=self.source)
+
+    def _cloud(self, mesh_id: int) -> Cloud:
+        info = self.layers[mesh_id]
+        origin = info.origin
+        cloud = cloud_from_mesh(self.meshset.mesh(mesh_id), name=info.name, role=info.role,
+                                viewpoint=info.viewpoint, meta=info.meta,
+                                had_quality=origin is not None and QUALITY_ATTR in origin.attrs)
+        if cloud.colors is None and origin is not None and origin.colors is not None and len(cloud) == len(origin):
+            cloud = cloud.replace(colors=origin.colors)
+        attrs = dict(cloud.attrs)
+        nearest = None
+        for key, dtype in info.attr_dtypes.items():
+            scalar = _read_scalar(self.meshset.mesh(mesh_id), key)
+            if scalar is not None and len(scalar) == len(cloud):
+                attrs[key] = scalar.astype(dtype)
+            elif origin is not None and key in origin.attrs and len(origin) and len(cloud):
+                if nearest is None:  # vertices changed: each takes the attribute of its nearest origin vertex
+                    nearest = cKDTree(origin.points).query(cloud.points)[1]
+                attrs[key] = origin.attrs[key][nearest]
+        return cloud.replace(attrs=attrs)
 
 
-def to_meshset(layers: list[Cloud]):
-    """A ``pymeshlab.MeshSet`` holding ``layers`` (attributes as custom per-vertex scalars)."""
-    import pymeshlab
+def _layer_name(label: str) -> str:
+    """Our layer name for a MeshSet mesh label (a loaded file's label is its file name)."""
+    from symfilter.plugin.io import KNOWN_EXTENSIONS
 
-    meshset = pymeshlab.MeshSet()
-    for cloud in layers:
-        add_layer(meshset, cloud)
-    return meshset
+    stem, dot, extension = label.rpartition(".")
+    return stem if dot and "." + extension.lower() in KNOWN_EXTENSIONS else label
+
+
+def cloud_from_mesh(mesh, *, had_quality: bool = False, **fields: Any) -> Cloud:
+    """A Cloud of a MeshSet mesh: pending matrix applied, vertex selection and quality as attributes.
+
+    A ``pymeshlab.Mesh`` built from arrays always has an all-zero quality: that reads as no quality
+    unless the layer had one (``had_quality``).
+    """
+    cloud = Cloud.from_meshlab(mesh, **fields)
+    matrix = np.asarray(mesh.transform_matrix(), dtype=np.float64)
+    if not np.array_equal(matrix, np.eye(4)):
+        linear = matrix[:3, :3]
+        normals = cloud.normals
+        if normals is not None:
+            normals = normals @ np.linalg.inv(linear)
+            normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
+        cloud = cloud.replace(points=np.array(mesh.transformed_vertex_matrix(), dtype=np.float64), normals=normals)
+    attrs = {}
+    if mesh.selected_vertex_number():
+        attrs[SELECTION_ATTR] = np.asarray(mesh.vertex_selection_array(), dtype=np.uint8)
+    if mesh.has_vertex_scalar():
+        quality = np.asarray(mesh.vertex_scalar_array(), dtype=np.float64)
+        if had_quality or quality.any():
+            attrs[QUALITY_ATTR] = quality
+    return cloud.with_attrs(**attrs) if attrs else cloud
 
 
 def add_layer(meshset, cloud: Cloud) -> None:
-    """Append ``cloud`` to ``meshset`` as a new current mesh, attributes as custom scalars."""
-    meshset.add_mesh(cloud.to_meshlab(), safe_name(cloud.name))
-    mesh = meshset.current_mesh()
+    """Append ``cloud`` to ``meshset`` as a new current mesh: vertex quality and selection as
+    MeshLab's own, every other attribute as a custom per-vertex scalar of the same name."""
+    mesh = cloud.to_meshlab()
+    if QUALITY_ATTR in cloud.attrs:
+        kwargs = {"vertex_matrix": mesh.vertex_matrix(), "v_scalar_array": cloud.attrs[QUALITY_ATTR].astype(np.float64)}
+        if mesh.face_number():
+            kwargs["face_matrix"] = mesh.face_matrix()
+        if cloud.normals is not None:
+            kwargs["v_normals_matrix"] = cloud.normals
+        if cloud.colors is not None:
+            kwargs["v_color_matrix"] = mesh.vertex_color_matrix()
+        import pymeshlab
+
+        mesh = pymeshlab.Mesh(**kwargs)
+    meshset.add_mesh(mesh, safe_name(cloud.name))
+    added = meshset.current_mesh()
     # attributes must be added after add_mesh (adding them before makes saving segfault)
-    for key in SCALAR_ATTRS:
-        if key in cloud.attrs:
-            mesh.add_vertex_custom_scalar_attribute(cloud.attrs[key].astype(np.float64), key)
+    for key, values in cloud.attrs.items():
+        if key != QUALITY_ATTR:
+            added.add_vertex_custom_scalar_attribute(values.astype(np.float64), key)
+    if SELECTION_ATTR in cloud.attrs and cloud.attrs[SELECTION_ATTR].any():
+        meshset.apply_filter("compute_selection_by_condition_per_vertex", condselect=f"{SELECTION_ATTR} > 0.5")
 
 
 def _read_scalar(mesh, key: str) -> np.ndarray | None:
@@ -292,36 +499,3 @@ def _read_scalar(mesh, key: str) -> np.ndarray | None:
         return np.asarray(mesh.vertex_custom_scalar_attribute_array(key))
     except Exception:  # pymeshlab raises a generic error when the attribute is absent
         return None
-
-
-def from_meshset(meshset, source: Cloud) -> list[Cloud]:
-    """Layers after a built-in ran on a MeshSet made from ``source``: the current mesh replaces
-    ``source``; other meshes are kept as hidden ``aux`` layers (as MeshLab keeps them)."""
-    current = meshset.current_mesh_id()
-    out: list[Cloud] = []
-    ids, candidate = [], 0
-    while len(ids) < meshset.mesh_number():
-        if meshset.mesh_id_exists(candidate):
-            ids.append(candidate)
-        candidate += 1
-    for mesh_id in ids:
-        mesh = meshset.mesh(mesh_id)
-        label = mesh.label() or source.name
-        cloud = Cloud.from_meshlab(mesh, name=source.name if mesh_id == current else label,
-                                   role=source.role if mesh_id == current else "aux",
-                                   viewpoint=source.viewpoint, meta=source.meta)
-        if mesh_id == current and cloud.colors is None and source.colors is not None and len(cloud) == len(source):
-            cloud = cloud.replace(colors=source.colors)
-        attrs = {}
-        for key, values in source.attrs.items():
-            scalar = _read_scalar(mesh, key) if key in SCALAR_ATTRS else None
-            if scalar is not None and len(scalar) == len(cloud):
-                attrs[key] = scalar.astype(values.dtype)
-            elif len(values) == len(cloud) and mesh_id == 0:
-                attrs[key] = values
-            elif len(source) and len(cloud):
-                # vertex count changed: each new vertex takes the attribute of its nearest source point
-                nearest = cKDTree(source.points).query(cloud.points)[1]
-                attrs[key] = values[nearest]
-        out.append(cloud.replace(attrs=attrs))
-    return sorted(out, key=lambda c: c.role != source.role)  # the current layer first

@@ -95,15 +95,40 @@ class Step:
         return doc, {"params": _jsonable(self.args), "explain": explained}
 
 
-def run_chain(doc: Document, steps: list[Runnable],
-              progress: Callable[[int, Runnable], None] | None = None) -> tuple[Document, list[dict[str, Any]]]:
-    """Apply ``steps`` in order; return the final document and one report entry per step."""
+def run_chain(doc: Document | None, steps: list[Runnable],
+              progress: Callable[[int, Runnable], None] | None = None,
+              session: Any = None) -> tuple[Document, list[dict[str, Any]]]:
+    """Apply ``steps`` in order; return the final document and one report entry per step.
+
+    Consecutive MeshLab built-ins run in one live MeshSet (a session), so the state MeshLab keeps
+    between filters survives; the layers become Clouds only where one of our filters comes.
+    ``session`` (given with ``doc=None``) starts the chain on a live MeshSet and leaves the final
+    layers in it.
+    """
     entries = []
+    given = session is not None
+    live = given and doc is None
     for index, step in enumerate(steps):
         if progress is not None:
             progress(index, step)
         start = time.perf_counter()
-        doc, entry = step.run(doc)
+        if hasattr(step, "run_in"):
+            if session is None:
+                session = step.new_session()
+            if not live:
+                session.load(doc)
+                live = True
+            entry = step.run_in(session)
+            layers = session.layer_summary()
+        else:
+            if live:
+                doc, live = session.to_document(), False
+            doc, entry = step.run(doc)
+            layers = layer_summary(doc)
         entries.append({"index": index + 1, "filter": step.name, "label": step.label, **entry,
-                        "seconds": round(time.perf_counter() - start, 4), "layers": layer_summary(doc)})
+                        "seconds": round(time.perf_counter() - start, 4), "layers": layers})
+    if live:
+        doc = session.to_document()
+    elif given:
+        session.load(doc)
     return doc, entries
