@@ -267,6 +267,10 @@ class MeshLabStep:
     def mlx_params(self) -> list[dict[str, str]]:
         return [dict(p) for p in self.params]
 
+    def written_name(self, key: str) -> str:
+        """Parameter ``key`` (pymeshlab's name) as the script spells it."""
+        return next((p["name"] for p in self.params if _norm(p.get("name", "")) == _norm(key)), key)
+
     def new_session(self) -> "MeshLabSession":
         return MeshLabSession()
 
@@ -371,7 +375,7 @@ class MeshLabSession:
             where = f"{step.label} on layer {info.name!r}"
             for key in step.mesh_params:
                 if not self.meshset.mesh_id_exists(step.kwargs[key]):
-                    raise FilterError(f"{where}: {key} names mesh {step.kwargs[key]}, which does not exist "
+                    raise FilterError(f"{where}: {step.written_name(key)} names mesh {step.kwargs[key]}, which does not exist "
                                       f"(layers: {self.describe()})")
             self.meshset.set_current_mesh(target)
             before = set(self.mesh_ids())
@@ -499,3 +503,66 @@ def _read_scalar(mesh, key: str) -> np.ndarray | None:
         return np.asarray(mesh.vertex_custom_scalar_attribute_array(key))
     except Exception:  # pymeshlab raises a generic error when the attribute is absent
         return None
+
+
+@functools.lru_cache(maxsize=None)
+def layer_effects() -> dict[str, dict[str, Any]]:
+    """python name -> how the built-in changes the layer stack (``meshlab_layers.json``)."""
+    text = resources.files("symfilter.plugin").joinpath("meshlab_layers.json").read_text()
+    return json.loads(text)["filters"]
+
+
+def _flag(step: MeshLabStep, name: str) -> bool:
+    if name in step.kwargs:
+        return bool(step.kwargs[name])
+    param = builtin_signature(step.python_name).get(name)
+    return param is not None and param.default == "True"
+
+
+class LayerModel:
+    """The MeshSet ids a chain will have, followed without running a filter (for ``check``).
+
+    A chain starts on one loaded scan (id 0). After one of our filters, or a built-in whose
+    layer count depends on the data, the ids are unknown and only negative ids are refused.
+    """
+
+    def __init__(self) -> None:
+        self.ids: list[int] | None = [0]
+        self.next_id, self.current = 1, 0
+
+    def describe(self) -> str:
+        return ", ".join(map(str, self.ids)) if self.ids else "none"
+
+    def check(self, step: MeshLabStep) -> None:
+        """Raise ParamError if ``step`` names a mesh id that will not exist; then apply its effect."""
+        if self.ids is not None:
+            for key in step.mesh_params:
+                if step.kwargs[key] not in self.ids:
+                    raise ParamError(f"parameter {step.written_name(key)!r} names mesh {step.kwargs[key]}, but the "
+                                     f"chain has mesh id(s) {self.describe()} here")
+        effect = layer_effects().get(step.python_name)
+        if effect is None or self.ids is None:
+            return
+        if effect.get("deletes") == "current":
+            self.ids.remove(self.current)
+            if not self.ids:
+                raise ParamError("deletes the only layer, and MeshLab then has no current mesh")
+            self.current = self.ids[-1]  # MeshLab makes the last layer current
+            return
+        adds = effect.get("adds", 0)
+        if adds == "unknown":
+            self.ids = None
+            return
+        adds += sum(count for flag, count in effect.get("extra_if", {}).items() if _flag(step, flag))
+        new = list(range(self.next_id, self.next_id + adds))
+        self.ids += new
+        self.next_id += adds
+        if new and effect.get("current") == "new":
+            self.current = new[-1] if "savemontecarlo" not in effect.get("extra_if", {}) else new[0]
+        deletes = effect.get("deletes", "")
+        if deletes.startswith("others_if:") and _flag(step, deletes.split(":", 1)[1]):
+            self.ids = [self.current]
+
+    def forget(self) -> None:
+        """One of our filters ran: its outputs are reloaded as ids 0..n-1, n known only at run time."""
+        self.ids = None

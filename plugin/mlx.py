@@ -70,6 +70,7 @@ def parse_mlx(text: str | bytes, source: str = "<string>") -> Chain:
     if root.tag != "FilterScript":
         raise ChainError(f"{source}: root element is <{root.tag}>, expected <FilterScript>")
     steps: list[Runnable] = []
+    layers = meshlab.LayerModel()
     for position, element in enumerate(root, start=1):
         name = element.get("name", "")
         where = f"{source}: filter #{position} {name!r}"
@@ -88,8 +89,10 @@ def parse_mlx(text: str | bytes, source: str = "<string>") -> Chain:
         try:
             if spec is not None:
                 steps.append(_our_step(spec, params))
+                layers.forget()
                 continue
             steps.append(meshlab.MeshLabStep.from_mlx(name, params))
+            layers.check(steps[-1])
         except ParamError as error:
             raise ChainError(f"{where}: {error}") from None
         except KeyError:
