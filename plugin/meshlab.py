@@ -108,6 +108,22 @@ def _printed(function, *args) -> str:
         return capture.read().decode("utf-8", "replace")
 
 
+def _printed_elsewhere(python_name: str) -> str:
+    """What ``print_filter_parameter_list`` prints for ``python_name``, from a fresh Python process."""
+    return _all_printed_elsewhere().get(python_name, "")
+
+
+@functools.lru_cache(maxsize=None)
+def _all_printed_elsewhere() -> dict[str, str]:
+    import subprocess
+    import sys
+
+    code = "import pymeshlab\nfor name in pymeshlab.filter_list(): pymeshlab.print_filter_parameter_list(name)"
+    printed = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300).stdout
+    sections = re.split(r"^(?=\w+ filter - list of parameter names:)", printed, flags=re.M)
+    return {section.split(" ", 1)[0]: section for section in sections if " filter - list of parameter names:" in section}
+
+
 @functools.lru_cache(maxsize=None)
 def builtin_signature(python_name: str) -> dict[str, BuiltinParam]:
     """pymeshlab's own parameter list of a filter: names, types, defaults and bounds.
@@ -118,8 +134,13 @@ def builtin_signature(python_name: str) -> dict[str, BuiltinParam]:
     """
     import pymeshlab
 
+    printed = _printed(pymeshlab.print_filter_parameter_list, python_name)
+    if f"{python_name} filter - list of parameter names:" not in printed:
+        # once a pymeshlab filter has failed in this process, its C++ standard output can stay
+        # silent: ask a fresh interpreter instead
+        printed = _printed_elsewhere(python_name)
     params = {}
-    for line in _printed(pymeshlab.print_filter_parameter_list, python_name).splitlines():
+    for line in printed.splitlines():
         match = _SIGNATURE_LINE.fullmatch(line.rstrip("\r"))
         if match:
             name, kind, default, low, high = match.groups()

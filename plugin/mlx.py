@@ -9,9 +9,13 @@ expansion or external entities, and with a size limit.
 from __future__ import annotations
 
 import difflib
+import functools
+import json
 import os
+import re
 import stat
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 from typing import Sequence
 from xml.etree import ElementTree as ET
@@ -36,6 +40,7 @@ class Chain:
 
     steps: tuple[Runnable, ...]
     source: str = "<chain>"
+    changes: tuple[str, ...] = ()  # what reading translated from older MeshLab releases, one line each
 
     def __len__(self) -> int:
         return len(self.steps)
@@ -60,6 +65,7 @@ def parse_mlx(text: str | bytes, source: str = "<string>") -> Chain:
     size = len(text.encode() if isinstance(text, str) else text)
     if size > MAX_MLX_BYTES:
         raise ChainError(f"{source}: filter script is {size} bytes, over the {MAX_MLX_BYTES} byte limit")
+    text, changes = _without_repeated_doctype(text)
     try:
         root = SafeET.fromstring(text, forbid_dtd=False, forbid_entities=True, forbid_external=True)
     except DefusedXmlException as error:
@@ -69,11 +75,14 @@ def parse_mlx(text: str | bytes, source: str = "<string>") -> Chain:
         raise ChainError(f"{source}: not well-formed XML: {error}") from None
     if root.tag != "FilterScript":
         raise ChainError(f"{source}: root element is <{root.tag}>, expected <FilterScript>")
+    changes += _upgrade_tree(root, source)
     steps: list[Runnable] = []
     layers = meshlab.LayerModel()
     for position, element in enumerate(root, start=1):
         name = element.get("name", "")
         where = f"{source}: filter #{position} {name!r}"
+        if element.tag == _DROPPED:
+            continue
         if element.tag != "filter":
             raise ChainError(f"{source}: element #{position} is <{element.tag}>; only <filter> is supported")
         if not name:
@@ -98,7 +107,7 @@ def parse_mlx(text: str | bytes, source: str = "<string>") -> Chain:
         except KeyError:
             raise ChainError(f"{where}: unknown filter; {_suggest(name)}see `symfilter filters` "
                              "(ours) and `symfilter filters --meshlab` (MeshLab built-ins, by GUI name)") from None
-    return Chain(tuple(steps), source)
+    return Chain(tuple(steps), source, tuple(changes))
 
 
 def _our_step(spec, params: list[dict[str, str]]) -> Step:
@@ -115,6 +124,137 @@ def _our_step(spec, params: list[dict[str, str]]) -> Step:
         except ParamError as error:
             raise ParamError(f"{error}; see `symfilter describe {spec.name}`") from None
     return spec.bind(**args)
+
+
+# --- scripts of older MeshLab releases -------------------------------------------------------
+_DOCTYPE = re.compile(rb"<!DOCTYPE\s+FilterScript\s*>")
+_DROPPED = "dropped-by-upgrade"
+
+
+def _without_repeated_doctype(text: str | bytes) -> tuple[str | bytes, list[str]]:
+    """``text`` with a repeated ``<!DOCTYPE FilterScript>`` removed (MeshLab's Qt reader accepts it)."""
+    data = text.encode() if isinstance(text, str) else text
+    found = list(_DOCTYPE.finditer(data))
+    if len(found) < 2:
+        return text, []
+    for match in reversed(found[1:]):
+        data = data[:match.start()] + data[match.end():]
+    change = f"{len(found) - 1} repeated <!DOCTYPE FilterScript> removed"
+    return (data.decode() if isinstance(text, str) else data), [change]
+
+
+@functools.lru_cache(maxsize=None)
+def renames() -> dict:
+    """MeshLab's renamed filters and parameters, with sources (``meshlab_renames.json``)."""
+    table = json.loads(resources.files("symfilter.plugin").joinpath("meshlab_renames.json").read_text())
+    key = registry._key
+    def normalised(entry: dict) -> dict:
+        return dict(entry, params={key(old): rule for old, rule in entry.get("params", {}).items()})
+
+    return {"filters": {key(old): normalised(entry) for old, entry in table["filters"].items()},
+            "params": {key(name): {key(old): dict(entry, old=old) for old, entry in params.items()}
+                       for name, params in table["params"].items()},
+            "sources": table["sources"]}
+
+
+def _upgrade_tree(root: ET.Element, source: str) -> list[str]:
+    """Rewrite older MeshLab forms in ``root`` into today's; one line per change."""
+    key = registry._key
+    changes = []
+    for position, element in enumerate(list(root), start=1):
+        name = element.get("name", "")
+        where = f"filter #{position} {name!r}"
+        if element.tag == "xmlfilter":
+            element.tag = "filter"
+            changes.append(f"{where}: <xmlfilter> of MeshLab 2016.12 read as <filter>")
+        entry = renames()["filters"].get(key(name)) if registry.find(name) is None else None
+        if entry is not None and "refuse" in entry:
+            raise ChainError(f"{source}: {where}: {entry['refuse']}")
+        if entry is not None and "drop" in entry:
+            element.tag = _DROPPED  # kept in place so later positions stay those of the file
+            changes.append(f"{where} (MeshLab {entry['era']}) dropped: {entry['drop']}")
+            continue
+        if entry is not None:
+            element.set("name", entry["to"])
+            changes.append(f"{where} (MeshLab {entry['era']}) renamed {entry['to']!r}")
+            for added in entry.get("add", []):
+                ET.SubElement(element, "Param", added)
+                changes.append(f"{where}: parameter {added['name']!r} set to {added['value']} "
+                               "(the old filter's behaviour)")
+        elif registry.find(name) is None:
+            _respell(element, where, changes)
+        param_rules = dict(entry.get("params", {})) if entry else {}
+        param_rules.update(renames()["params"].get(key(element.get("name", "")), {}))
+        for child in list(element):
+            if child.tag == "xmlparam":
+                child.tag = "Param"
+                _type_xmlparam(child, element.get("name", ""))
+                changes.append(f"{where}: <xmlparam> {child.get('name')!r} read as <Param type={child.get('type')!r}>")
+            rule = param_rules.get(key(child.get("name", "")))
+            if rule is None:
+                continue
+            old = child.get("name")
+            if "drop" in rule:
+                element.remove(child)
+                changes.append(f"{where}: parameter {old!r} (MeshLab {rule.get('era', entry and entry['era'])}) "
+                               f"dropped: {rule['drop']}")
+                continue
+            child.set("name", rule["to"])
+            if "values" in rule:
+                value = child.get("value", "")
+                if value not in rule["values"]:
+                    raise ChainError(f"{source}: {where}: parameter {old!r}={value!r} has no current form "
+                                     f"(known: {sorted(rule['values'])})")
+                child.set("value", rule["values"][value])
+                child.set("type", rule["type"])
+                child.set("enum_cardinality", rule["enum_cardinality"])
+            changes.append(f"{where}: parameter {old!r} renamed {child.get('name')!r}"
+                           + (f" = {child.get('value')}" if "values" in rule else ""))
+    return changes
+
+
+def _respell(element: ET.Element, where: str, changes: list[str]) -> None:
+    """Write a built-in's name as today's MeshLab does (older releases differ in case and punctuation)."""
+    from symfilter.plugin import meshlab
+
+    python_name = meshlab.find_builtin(element.get("name", ""))
+    current = meshlab.python_to_gui().get(python_name) if python_name else None
+    if current is not None and current != element.get("name"):
+        element.set("name", current)
+        changes.append(f"{where} spelled {current!r} as today")
+
+
+#: pymeshlab type -> the .mlx type an untyped <xmlparam> of that parameter is read as
+_XMLPARAM_TYPES = {"bool": "RichBool", "int": "RichInt", "float": "RichFloat", "str": "RichString",
+                   "PercentageValue": "RichAbsPerc"}
+
+
+def _type_xmlparam(param: ET.Element, filter_name: str) -> None:
+    """Give an untyped 2016.12 <xmlparam> the type pymeshlab declares for it."""
+    from symfilter.plugin import meshlab
+
+    python_name = meshlab.find_builtin(filter_name)
+    signature = meshlab.builtin_signature(python_name) if python_name else {}
+    declared = next((p for n, p in signature.items() if registry._key(n) == registry._key(param.get("name", ""))),
+                    None)
+    kind = _XMLPARAM_TYPES.get(declared.kind) if declared else None
+    if kind is None:
+        return  # left untyped: the parameter check names it
+    if declared.bounds is not None and declared.bounds[0] < declared.bounds[1]:
+        kind = "RichDynamicFloat"
+        param.set("min", repr(declared.bounds[0]))
+        param.set("max", repr(declared.bounds[1]))
+    if kind == "RichAbsPerc":
+        param.set("min", "0")
+        param.set("max", param.get("value", "0"))
+    param.set("type", kind)
+
+
+def upgrade_mlx(text: str | bytes, source: str = "<string>") -> tuple[str, list[str]]:
+    """A script of any MeshLab release rewritten in today's names and forms, and the list of
+    every change made (empty when the script is current). Raises ChainError as parse_mlx does."""
+    chain = parse_mlx(text, source)
+    return write_mlx(chain.steps), list(chain.changes)
 
 
 def read_mlx(path: str | os.PathLike) -> Chain:
