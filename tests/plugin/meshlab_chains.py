@@ -27,7 +27,7 @@ def translate_freeze_align(ms):
 
 def normals_then_poisson(ms):
     ms.compute_normal_for_point_clouds(k=10)
-    ms.generate_surface_reconstruction_screened_poisson(depth=6, threads=1)
+    ms.generate_surface_reconstruction_screened_poisson(depth=5, threads=1)
 
 
 def cube_catmull_butterfly(ms):

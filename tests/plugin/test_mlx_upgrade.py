@@ -209,7 +209,7 @@ def corpus(seed: int = 12) -> list[Case]:
              [("meshing_remove_duplicate_vertices", {}), ("meshing_repair_non_manifold_edges", {"method": 0}),
               ("meshing_decimation_quadric_edge_collapse", {"targetfacenum": faces}),
               ("meshing_remove_unreferenced_vertices", {})], covers="a whole MeshLab 1.3 cleaning chain"),
-        Case("reconstruction-chain-2016", "points",
+        Case("reconstruction-chain-2016", "manifold",
              '<filter name="Compute normals for point sets"><Param name="K" type="RichInt" value="10"/></filter>'
              '<xmlfilter name="Screened Poisson Surface Reconstruction"><xmlparam name="depth" value="5"/>'
              '</xmlfilter><filter name="Re-Orient all faces coherentely"/>',
@@ -332,3 +332,12 @@ def test_current_scripts_are_not_changed():
             "</FilterScript>\n")
     assert upgrade_mlx(text) == (text, [])
     assert renames()["filters"]  # the table is read from the package data
+
+
+def test_readme_lists_every_translation():
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    table = json.loads(resources.files("symfilter.plugin").joinpath("meshlab_renames.json").read_text())
+    missing = [old for old in table["filters"] if f"| `{old}` |" not in readme]
+    missing += [f"{name}: {old}" for name, params in table["params"].items() for old in params
+                if f"| `{name}`: `{old}` |" not in readme]
+    assert not missing, f"README's translation table lacks {missing}"
