@@ -36,8 +36,8 @@ def _current_layer(meshset) -> Any:
     """The current mesh as a Cloud (selection, quality, our attributes; pending matrix applied)."""
     from symfilter.plugin.meshlab import MeshLabSession
 
-    doc = MeshLabSession.adopt(meshset, getattr(meshset, "_symfilter_viewpoint", None)).to_document()
-    return doc.layers[doc.current]
+    session = MeshLabSession.adopt(meshset, getattr(meshset, "_symfilter_viewpoint", None))
+    return session.cloud(meshset.current_mesh_id())
 
 
 def _add_layers(meshset, layers) -> None:

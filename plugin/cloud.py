@@ -178,11 +178,12 @@ class Cloud:
         colors = np.asarray(geometry.colors) if geometry.has_colors() else None
         return cls(np.asarray(geometry.points), normals=normals, colors=colors, **fields)
 
-    def to_meshlab(self):
-        """A ``pymeshlab.Mesh`` (attributes are added by :func:`symfilter.plugin.meshlab.to_meshset`)."""
+    def to_meshlab(self, **extra: Any):
+        """A ``pymeshlab.Mesh`` (``extra`` are further ``pymeshlab.Mesh`` arguments; attributes are
+        added by :func:`symfilter.plugin.meshlab.add_layer`)."""
         import pymeshlab
 
-        kwargs = {"vertex_matrix": self.points}
+        kwargs = {"vertex_matrix": self.points, **extra}
         if self.is_mesh:
             kwargs["face_matrix"] = self.faces.astype(np.int32)
         if self.normals is not None:

@@ -1,6 +1,8 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """The pymeshlab bridge: MeshLab built-in filters by GUI name, strict .mlx parameter parsing,
-and Cloud <-> MeshSet conversion. The one place pymeshlab's naming rules live."""
+the live MeshSet consecutive built-ins share (:class:`MeshLabSession`), Cloud <-> MeshSet
+conversion at the boundary with our filters, and the layer stack ``check`` follows
+(:class:`LayerModel`). The one place pymeshlab's naming rules live."""
 
 from __future__ import annotations
 
@@ -436,11 +438,12 @@ class MeshLabSession:
     def to_document(self) -> Document:
         """The layers as Clouds, in MeshSet id order; the MeshSet itself is left unchanged."""
         ids = self.mesh_ids()
-        layers = [self._cloud(i) for i in ids]
+        layers = [self.cloud(i) for i in ids]
         current = ids.index(self.meshset.current_mesh_id()) if ids else 0
         return Document(layers, current=current, source=self.source)
 
-    def _cloud(self, mesh_id: int) -> Cloud:
+    def cloud(self, mesh_id: int) -> Cloud:
+        """Mesh ``mesh_id`` as one of our layers (see the class notes for what crosses)."""
         info = self.layers[mesh_id]
         origin = info.origin
         cloud = cloud_from_mesh(self.meshset.mesh(mesh_id), name=info.name, role=info.role,
@@ -497,18 +500,8 @@ def cloud_from_mesh(mesh, *, had_quality: bool = False, **fields: Any) -> Cloud:
 def add_layer(meshset, cloud: Cloud) -> None:
     """Append ``cloud`` to ``meshset`` as a new current mesh: vertex quality and selection as
     MeshLab's own, every other attribute as a custom per-vertex scalar of the same name."""
-    mesh = cloud.to_meshlab()
-    if QUALITY_ATTR in cloud.attrs:
-        kwargs = {"vertex_matrix": mesh.vertex_matrix(), "v_scalar_array": cloud.attrs[QUALITY_ATTR].astype(np.float64)}
-        if mesh.face_number():
-            kwargs["face_matrix"] = mesh.face_matrix()
-        if cloud.normals is not None:
-            kwargs["v_normals_matrix"] = cloud.normals
-        if cloud.colors is not None:
-            kwargs["v_color_matrix"] = mesh.vertex_color_matrix()
-        import pymeshlab
-
-        mesh = pymeshlab.Mesh(**kwargs)
+    quality = cloud.attrs.get(QUALITY_ATTR)
+    mesh = cloud.to_meshlab(**({} if quality is None else {"v_scalar_array": quality.astype(np.float64)}))
     meshset.add_mesh(mesh, safe_name(cloud.name))
     added = meshset.current_mesh()
     # attributes must be added after add_mesh (adding them before makes saving segfault)
@@ -578,8 +571,8 @@ class LayerModel:
         new = list(range(self.next_id, self.next_id + adds))
         self.ids += new
         self.next_id += adds
-        if new and effect.get("current") == "new":
-            self.current = new[-1] if "savemontecarlo" not in effect.get("extra_if", {}) else new[0]
+        if new and effect.get("current") in ("new", "first"):
+            self.current = new[-1] if effect["current"] == "new" else new[0]
         deletes = effect.get("deletes", "")
         if deletes.startswith("others_if:") and _flag(step, deletes.split(":", 1)[1]):
             self.ids = [self.current]

@@ -59,9 +59,17 @@ def _suggest(name: str) -> str:
 
 
 def parse_mlx(text: str | bytes, source: str = "<string>") -> Chain:
-    """Parse and validate a FilterScript; raise ChainError on the first problem."""
-    from symfilter.plugin import meshlab
+    """Parse and validate a FilterScript; raise ChainError on the first problem.
 
+    Forms of older MeshLab releases are translated first (see :func:`upgrade_mlx`); the chain's
+    ``changes`` list what was translated.
+    """
+    root, changes = _read_tree(text, source)
+    return Chain(tuple(_steps(root, source)), source, tuple(changes))
+
+
+def _read_tree(text: str | bytes, source: str) -> tuple[ET.Element, list[str]]:
+    """The script's XML tree in today's forms, and one line per translation made."""
     size = len(text.encode() if isinstance(text, str) else text)
     if size > MAX_MLX_BYTES:
         raise ChainError(f"{source}: filter script is {size} bytes, over the {MAX_MLX_BYTES} byte limit")
@@ -75,7 +83,13 @@ def parse_mlx(text: str | bytes, source: str = "<string>") -> Chain:
         raise ChainError(f"{source}: not well-formed XML: {error}") from None
     if root.tag != "FilterScript":
         raise ChainError(f"{source}: root element is <{root.tag}>, expected <FilterScript>")
-    changes += _upgrade_tree(root, source)
+    return root, changes + _upgrade_tree(root, source)
+
+
+def _steps(root: ET.Element, source: str) -> list[Runnable]:
+    """The validated steps of a FilterScript tree; mesh ids followed through the layer stack."""
+    from symfilter.plugin import meshlab
+
     steps: list[Runnable] = []
     layers = meshlab.LayerModel()
     for position, element in enumerate(root, start=1):
@@ -107,7 +121,7 @@ def parse_mlx(text: str | bytes, source: str = "<string>") -> Chain:
         except KeyError:
             raise ChainError(f"{where}: unknown filter; {_suggest(name)}see `symfilter filters` "
                              "(ours) and `symfilter filters --meshlab` (MeshLab built-ins, by GUI name)") from None
-    return Chain(tuple(steps), source, tuple(changes))
+    return steps
 
 
 def _our_step(spec, params: list[dict[str, str]]) -> Step:
@@ -143,74 +157,87 @@ def _without_repeated_doctype(text: str | bytes) -> tuple[str | bytes, list[str]
     return (data.decode() if isinstance(text, str) else data), [change]
 
 
+def _key(text: str) -> str:
+    """A name as MeshLab names are matched: lower case, letters and digits only."""
+    return re.sub(r"[^a-z0-9]+", "", text.lower())
+
+
 @functools.lru_cache(maxsize=None)
 def renames() -> dict:
-    """MeshLab's renamed filters and parameters, with sources (``meshlab_renames.json``)."""
+    """MeshLab's renamed filters and parameters by matching key (``meshlab_renames.json``)."""
     table = json.loads(resources.files("symfilter.plugin").joinpath("meshlab_renames.json").read_text())
-    key = registry._key
-    def normalised(entry: dict) -> dict:
-        return dict(entry, params={key(old): rule for old, rule in entry.get("params", {}).items()})
 
-    return {"filters": {key(old): normalised(entry) for old, entry in table["filters"].items()},
-            "params": {key(name): {key(old): dict(entry, old=old) for old, entry in params.items()}
-                       for name, params in table["params"].items()},
+    def keyed(rules: dict, era: str | None = None) -> dict:
+        return {_key(old): {"era": era, **rule, "old": old} for old, rule in rules.items()}
+
+    return {"filters": {_key(old): dict(entry, params=keyed(entry.get("params", {}), entry["era"]))
+                        for old, entry in table["filters"].items()},
+            "params": {_key(name): keyed(rules) for name, rules in table["params"].items()},
             "sources": table["sources"]}
 
 
 def _upgrade_tree(root: ET.Element, source: str) -> list[str]:
-    """Rewrite older MeshLab forms in ``root`` into today's; one line per change."""
-    key = registry._key
-    changes = []
+    """Rewrite older MeshLab forms in ``root`` into today's, in place; one line per change."""
+    changes: list[str] = []
     for position, element in enumerate(list(root), start=1):
-        name = element.get("name", "")
-        where = f"filter #{position} {name!r}"
+        where = f"filter #{position} {element.get('name', '')!r}"
         if element.tag == "xmlfilter":
             element.tag = "filter"
             changes.append(f"{where}: <xmlfilter> of MeshLab 2016.12 read as <filter>")
-        entry = renames()["filters"].get(key(name)) if registry.find(name) is None else None
-        if entry is not None and "refuse" in entry:
-            raise ChainError(f"{source}: {where}: {entry['refuse']}")
-        if entry is not None and "drop" in entry:
-            element.tag = _DROPPED  # kept in place so later positions stay those of the file
-            changes.append(f"{where} (MeshLab {entry['era']}) dropped: {entry['drop']}")
-            continue
-        if entry is not None:
-            element.set("name", entry["to"])
-            changes.append(f"{where} (MeshLab {entry['era']}) renamed {entry['to']!r}")
-            for added in entry.get("add", []):
-                ET.SubElement(element, "Param", added)
-                changes.append(f"{where}: parameter {added['name']!r} set to {added['value']} "
-                               "(the old filter's behaviour)")
-        elif registry.find(name) is None:
-            _respell(element, where, changes)
-        param_rules = dict(entry.get("params", {})) if entry else {}
-        param_rules.update(renames()["params"].get(key(element.get("name", "")), {}))
-        for child in list(element):
-            if child.tag == "xmlparam":
-                child.tag = "Param"
-                _type_xmlparam(child, element.get("name", ""))
-                changes.append(f"{where}: <xmlparam> {child.get('name')!r} read as <Param type={child.get('type')!r}>")
-            rule = param_rules.get(key(child.get("name", "")))
-            if rule is None:
-                continue
-            old = child.get("name")
-            if "drop" in rule:
-                element.remove(child)
-                changes.append(f"{where}: parameter {old!r} (MeshLab {rule.get('era', entry and entry['era'])}) "
-                               f"dropped: {rule['drop']}")
-                continue
-            child.set("name", rule["to"])
-            if "values" in rule:
-                value = child.get("value", "")
-                if value not in rule["values"]:
-                    raise ChainError(f"{source}: {where}: parameter {old!r}={value!r} has no current form "
-                                     f"(known: {sorted(rule['values'])})")
-                child.set("value", rule["values"][value])
-                child.set("type", rule["type"])
-                child.set("enum_cardinality", rule["enum_cardinality"])
-            changes.append(f"{where}: parameter {old!r} renamed {child.get('name')!r}"
-                           + (f" = {child.get('value')}" if "values" in rule else ""))
+        if registry.find(element.get("name", "")) is not None:
+            continue  # one of ours
+        rules = _upgrade_filter(element, where, source, changes)
+        if element.tag != _DROPPED:
+            rules = {**rules, **renames()["params"].get(_key(element.get("name", "")), {})}
+            for child in list(element):
+                _upgrade_param(element, child, rules, where, source, changes)
     return changes
+
+
+def _upgrade_filter(element: ET.Element, where: str, source: str, changes: list[str]) -> dict:
+    """Rename (or drop, or refuse) one built-in; return the parameter rules of its old form."""
+    entry = renames()["filters"].get(_key(element.get("name", "")))
+    if entry is None:
+        _respell(element, where, changes)
+        return {}
+    if "refuse" in entry:
+        raise ChainError(f"{source}: {where}: {entry['refuse']}")
+    if "drop" in entry:
+        element.tag = _DROPPED  # kept in place so later positions stay those of the file
+        changes.append(f"{where} (MeshLab {entry['era']}) dropped: {entry['drop']}")
+        return {}
+    element.set("name", entry["to"])
+    changes.append(f"{where} (MeshLab {entry['era']}) renamed {entry['to']!r}")
+    for added in entry.get("add", []):
+        ET.SubElement(element, "Param", added)
+        changes.append(f"{where}: parameter {added['name']!r} set to {added['value']} (the old filter's behaviour)")
+    return entry["params"]
+
+
+def _upgrade_param(element: ET.Element, param: ET.Element, rules: dict, where: str, source: str,
+                   changes: list[str]) -> None:
+    """Type a 2016.12 <xmlparam>; rename, re-value or drop a parameter of an older release."""
+    if param.tag == "xmlparam":
+        param.tag = "Param"
+        _type_xmlparam(param, element.get("name", ""))
+        changes.append(f"{where}: <xmlparam> {param.get('name')!r} read as <Param type={param.get('type')!r}>")
+    rule = rules.get(_key(param.get("name", "")))
+    if rule is None:
+        return
+    old = param.get("name")
+    if "drop" in rule:
+        element.remove(param)
+        changes.append(f"{where}: parameter {old!r} (MeshLab {rule['era']}) dropped: {rule['drop']}")
+        return
+    param.set("name", rule["to"])
+    if "values" in rule:
+        value = param.get("value", "")
+        if value not in rule["values"]:
+            raise ChainError(f"{source}: {where}: parameter {old!r}={value!r} has no current form "
+                             f"(known: {sorted(rule['values'])})")
+        param.attrib.update(value=rule["values"][value], type=rule["type"], enum_cardinality=rule["enum_cardinality"])
+    changes.append(f"{where}: parameter {old!r} renamed {param.get('name')!r}"
+                   + (f" = {param.get('value')}" if "values" in rule else ""))
 
 
 def _respell(element: ET.Element, where: str, changes: list[str]) -> None:
@@ -235,8 +262,7 @@ def _type_xmlparam(param: ET.Element, filter_name: str) -> None:
 
     python_name = meshlab.find_builtin(filter_name)
     signature = meshlab.builtin_signature(python_name) if python_name else {}
-    declared = next((p for n, p in signature.items() if registry._key(n) == registry._key(param.get("name", ""))),
-                    None)
+    declared = next((p for n, p in signature.items() if _key(n) == _key(param.get("name", ""))), None)
     kind = _XMLPARAM_TYPES.get(declared.kind) if declared else None
     if kind is None:
         return  # left untyped: the parameter check names it
@@ -251,10 +277,24 @@ def _type_xmlparam(param: ET.Element, filter_name: str) -> None:
 
 
 def upgrade_mlx(text: str | bytes, source: str = "<string>") -> tuple[str, list[str]]:
-    """A script of any MeshLab release rewritten in today's names and forms, and the list of
-    every change made (empty when the script is current). Raises ChainError as parse_mlx does."""
-    chain = parse_mlx(text, source)
-    return write_mlx(chain.steps), list(chain.changes)
+    """A script of any MeshLab release in today's names and forms, and every change made.
+
+    The script is validated as :func:`parse_mlx` does (ChainError on a problem); what needed no
+    translation is written back as it was (our filters' parameters are not filled in). A current
+    script comes back as it was, with no changes.
+    """
+    root, changes = _read_tree(text, source)
+    _steps(root, source)
+    if not changes:
+        return text.decode() if isinstance(text, bytes) else text, []
+    for element in [e for e in root if e.tag == _DROPPED]:
+        root.remove(element)
+    root.text, root.tail = None, None
+    for element in root.iter():
+        element.text = element.text if element.text and element.text.strip() else None
+        element.tail = None
+    ET.indent(root, space=" ")
+    return "<!DOCTYPE FilterScript>\n" + ET.tostring(root, encoding="unicode") + "\n", changes
 
 
 def read_mlx(path: str | os.PathLike) -> Chain:

@@ -341,3 +341,12 @@ def test_readme_lists_every_translation():
     missing += [f"{name}: {old}" for name, params in table["params"].items() for old in params
                 if f"| `{name}`: `{old}` |" not in readme]
     assert not missing, f"README's translation table lacks {missing}"
+
+
+def test_upgrade_keeps_our_filters_as_written():
+    ours = '<filter name="Voxelize"><Param name="voxel_size" type="RichString" value="2%" /></filter>'
+    text = f'<!DOCTYPE FilterScript>\n<FilterScript><filter name="Remove Duplicated Vertex"/>{ours}</FilterScript>'
+    upgraded, changes = upgrade_mlx(text)
+    assert changes == ["filter #1 'Remove Duplicated Vertex' (MeshLab 1.3.x) renamed 'Remove Duplicate Vertices'"]
+    assert '<filter name="Voxelize">\n  <Param name="voxel_size" type="RichString" value="2%" />' in upgraded
+    assert parse_mlx(upgraded).steps == parse_mlx(text).steps
