@@ -297,8 +297,8 @@ def upgrade_mlx(text: str | bytes, source: str = "<string>") -> tuple[str, list[
     return "<!DOCTYPE FilterScript>\n" + ET.tostring(root, encoding="unicode") + "\n", changes
 
 
-def read_mlx(path: str | os.PathLike) -> Chain:
-    """Read and validate the FilterScript at ``path`` (a regular file of at most 1 MB)."""
+def _read_script(path: str | os.PathLike) -> tuple[bytes, str]:
+    """The bytes of the FilterScript at ``path`` (a regular file of at most 1 MB) and its shown name."""
     from symfilter.plugin.io import file_kind, one_line
 
     path = Path(path)
@@ -314,7 +314,24 @@ def read_mlx(path: str | os.PathLike) -> Chain:
         raise ChainError(f"{shown}: cannot read filter script: {error.strerror}") from None
     if len(data) > MAX_MLX_BYTES:
         raise ChainError(f"{shown}: filter script is over the {MAX_MLX_BYTES} byte limit")
+    return data, shown
+
+
+def read_mlx(path: str | os.PathLike) -> Chain:
+    """Read and validate the FilterScript at ``path`` (a regular file of at most 1 MB)."""
+    data, shown = _read_script(path)
     return parse_mlx(data, shown)
+
+
+def upgrade_mlx_file(path: str | os.PathLike, output: str | os.PathLike) -> list[str]:
+    """Write the FilterScript at ``path`` in today's forms to ``output`` (atomically); return the
+    changes, one line each. Nothing is written when the script is refused (ChainError)."""
+    from symfilter.plugin.io import atomic_write
+
+    data, shown = _read_script(path)
+    text, changes = upgrade_mlx(data, shown)
+    atomic_write(output, text)
+    return changes
 
 
 def write_mlx(steps: Sequence[Runnable]) -> str:

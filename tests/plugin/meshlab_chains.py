@@ -36,8 +36,13 @@ def cube_catmull_butterfly(ms):
     ms.meshing_surface_subdivision_butterfly(iterations=2)
 
 
+def _poisson_disk(ms, samples: int):
+    # a point cloud has no surface to sample: MeshLab subsamples its points instead
+    ms.generate_sampling_poisson_disk(samplenum=samples, subsample=ms.current_mesh().is_point_cloud())
+
+
 def sample_delete_then_clean(ms):
-    ms.generate_sampling_poisson_disk(samplenum=400)
+    _poisson_disk(ms, 400)
     ms.delete_current_mesh()
     ms.meshing_remove_duplicate_vertices()
     ms.compute_normal_for_point_clouds(k=8)
@@ -51,7 +56,7 @@ def aspect_ratio_colorized(ms):
 
 
 def sample_then_hausdorff(ms):
-    ms.generate_sampling_poisson_disk(samplenum=300)
+    _poisson_disk(ms, 300)
     ms.get_hausdorff_distance(sampledmesh=1, targetmesh=0, savesample=True, samplenum=300)
 
 
@@ -61,9 +66,9 @@ CHAINS = {
     "translate_freeze_align": (translate_freeze_align, ("mesh", "points")),
     "normals_then_poisson": (normals_then_poisson, ("mesh", "points")),
     "cube_catmull_butterfly": (cube_catmull_butterfly, ("mesh",)),
-    "sample_delete_then_clean": (sample_delete_then_clean, ("mesh",)),
+    "sample_delete_then_clean": (sample_delete_then_clean, ("mesh", "points")),
     "aspect_ratio_colorized": (aspect_ratio_colorized, ("mesh",)),
-    "sample_then_hausdorff": (sample_then_hausdorff, ("mesh",)),
+    "sample_then_hausdorff": (sample_then_hausdorff, ("mesh", "points")),
 }
 
 

@@ -125,3 +125,12 @@ def test_a_mesh_id_unknown_until_run_time_fails_that_scan_in_one_line(tmp_path):
     assert result.returncode == 1, result.stderr
     assert ("error: Hausdorff Distance on layer 'box': SampledMesh names mesh 4, which does not exist "
             "(layers: 0 'box')") in result.stderr
+
+
+def test_a_builtin_that_empties_the_layer_fails_the_scan_in_one_line(tmp_path):
+    chain = _chain(tmp_path, '<filter name="Conditional Vertex Selection"><Param name="condSelect" '
+                             'type="RichString" value="x &gt; -1e9"/></filter><filter name="Delete Selected Vertices"/>')
+    scan = Path(__file__).resolve().parents[2] / "samples" / "scans" / "box.ply"
+    result = CliRunner().invoke(main, ["run", str(chain), str(scan), "-o", str(tmp_path / "out")])
+    assert result.exit_code == 1
+    assert f"{scan}: error: Delete Selected Vertices on layer 'box': the layer is left empty" in result.output

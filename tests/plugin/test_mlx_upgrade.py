@@ -350,3 +350,19 @@ def test_upgrade_keeps_our_filters_as_written():
     assert changes == ["filter #1 'Remove Duplicated Vertex' (MeshLab 1.3.x) renamed 'Remove Duplicate Vertices'"]
     assert '<filter name="Voxelize">\n  <Param name="voxel_size" type="RichString" value="2%" />' in upgraded
     assert parse_mlx(upgraded).steps == parse_mlx(text).steps
+
+
+def test_upgrade_file_writes_the_modern_script_and_nothing_on_refusal(tmp_path):
+    from symfilter.plugin.mlx import read_mlx, upgrade_mlx_file
+
+    old = tmp_path / "old.mlx"
+    old.write_text('<!DOCTYPE FilterScript>\n<!DOCTYPE FilterScript>\n<FilterScript>'
+                   '<filter name="Remove Unreferenced Vertex"/></FilterScript>\n')
+    changes = upgrade_mlx_file(old, tmp_path / "new.mlx")
+    assert changes == ["1 repeated <!DOCTYPE FilterScript> removed",
+                       "filter #1 'Remove Unreferenced Vertex' (MeshLab 1.3.x) renamed 'Remove Unreferenced Vertices'"]
+    assert read_mlx(tmp_path / "new.mlx").changes == () and read_mlx(tmp_path / "new.mlx").steps == read_mlx(old).steps
+    old.write_text('<FilterScript><filter name="Surface Reconstruction: Poisson"/></FilterScript>')
+    with pytest.raises(ChainError, match="removed after MeshLab 1.3.4"):
+        upgrade_mlx_file(old, tmp_path / "refused.mlx")
+    assert not (tmp_path / "refused.mlx").exists()
