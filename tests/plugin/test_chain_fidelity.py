@@ -159,3 +159,8 @@ def test_selection_and_quality_survive_one_of_our_filters_in_the_middle(before, 
     assert 0 < len(ours[0][0]) < 12464
     assert_same_layers(ours, expected)
     assert "edge" in load_scan(next((tmp_path / "out" / "box").glob("*.ply"))).attrs
+    meshset = pymeshlab.MeshSet()
+    meshset.load_new_mesh(str(scan))
+    symfilter.run_chain_on_meshset(meshset, script, keep_input=False)
+    assert_same_layers(layers_of(meshset), expected)
+    assert meshset.current_mesh().vertex_custom_scalar_attribute_array("edge").any()
