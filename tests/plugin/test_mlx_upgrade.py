@@ -57,6 +57,7 @@ def corpus(seed: int = 12) -> list[Case]:
     a, b, c = r(-0.5, 0.5), r(-0.5, 0.5), r(-0.5, 0.5)
     angle, scale, faces = r(-90, 90), r(0.5, 2.0), int(rng.integers(200, 600))
     ratio, disp = r(20, 60), r(0.0, 0.2)
+    # Screened Poisson gets threads=1 (a parameter of later releases): OpenMP threads crawl on a busy machine
     cases = [
         Case("remove-duplicated-vertex", "mesh", '<filter name="Remove Duplicated Vertex"/>',
              [("meshing_remove_duplicate_vertices", {})], covers="Remove Duplicated Vertex"),
@@ -160,8 +161,8 @@ def corpus(seed: int = 12) -> list[Case]:
              '<xmlparam name="fullDepth" value="5"/><xmlparam name="iters" value="8"/>'
              '<xmlparam name="pointWeight" value="4"/><xmlparam name="preClean" value="false"/>'
              '<xmlparam name="samplesPerNode" value="1.5"/><xmlparam name="scale" value="1.1"/>'
-             '<xmlparam name="visibleLayer" value="false"/></xmlfilter>',
-             [("generate_surface_reconstruction_screened_poisson", {"depth": 6})],
+             '<xmlparam name="visibleLayer" value="false"/><xmlparam name="threads" value="1"/></xmlfilter>',
+             [("generate_surface_reconstruction_screened_poisson", {"depth": 6, "threads": 1})],
              covers="Screened Poisson Surface Reconstruction / <xmlfilter>"),
         Case("compact-vertices", "mesh",
              '<filter name="Remove Duplicated Vertex"/><filter name="Compact vertices"/>',
@@ -212,9 +213,9 @@ def corpus(seed: int = 12) -> list[Case]:
         Case("reconstruction-chain-2016", "manifold",
              '<filter name="Compute normals for point sets"><Param name="K" type="RichInt" value="10"/></filter>'
              '<xmlfilter name="Screened Poisson Surface Reconstruction"><xmlparam name="depth" value="5"/>'
-             '</xmlfilter><filter name="Re-Orient all faces coherentely"/>',
+             '<xmlparam name="threads" value="1"/></xmlfilter><filter name="Re-Orient all faces coherentely"/>',
              [("compute_normal_for_point_clouds", {"k": 10}),
-              ("generate_surface_reconstruction_screened_poisson", {"depth": 5}),
+              ("generate_surface_reconstruction_screened_poisson", {"depth": 5, "threads": 1}),
               ("meshing_re_orient_faces_coherently", {})], covers="a whole MeshLab 2016.12 reconstruction chain"),
     ]
     return cases
