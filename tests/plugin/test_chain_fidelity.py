@@ -164,3 +164,19 @@ def test_selection_and_quality_survive_one_of_our_filters_in_the_middle(before, 
     symfilter.run_chain_on_meshset(meshset, script, keep_input=False)
     assert_same_layers(layers_of(meshset), expected)
     assert meshset.current_mesh().vertex_custom_scalar_attribute_array("edge").any()
+
+
+def test_a_mesh_id_names_an_auxiliary_layer_of_ours(tmp_path):
+    """Make Corners' aux layer is MeshSet mesh 1: Hausdorff Distance can sample it."""
+    corners = (SAMPLES / "chains" / "corners.mlx").read_text().split("<filter name=\"Mirror Complete\">")[0]
+    script = tmp_path / "corners-hausdorff.mlx"
+    script.write_text(corners + '<filter name="Hausdorff Distance"><Param name="SampledMesh" type="RichMesh" value="1"/>'
+                      '<Param name="TargetMesh" type="RichMesh" value="0"/><Param name="SaveSample" type="RichBool" '
+                      'value="true"/><Param name="SampleVert" type="RichBool" value="true"/>'
+                      '<Param name="SampleNum" type="RichInt" value="1000"/></filter></FilterScript>\n')
+    scan = SAMPLES / "scans" / "box.ply"
+    _, report = _cli_layers("corners-hausdorff", script, scan, tmp_path / "out")
+    layers = report["filters"][-1]["layers"]
+    assert [layer["name"] for layer in layers[:2]] == ["box", "box-corners"]
+    corner_count = layers[1]["points"]
+    assert 0 < corner_count and [layer["points"] for layer in layers[2:]] == [corner_count, corner_count]
