@@ -70,6 +70,7 @@ def run(chain_file, inputs, out_dir, jobs, timeout, resume, reproducible, max_fi
         chain = read_mlx(chain_file)
     except ChainError as error:
         _fail(str(error))
+    _warn_changes(chain_file, chain)
     missing = [str(p) for p in inputs if not p.exists()]
     if missing:
         _fail(f"no such input: {', '.join(missing)}")
@@ -164,12 +165,31 @@ def describe(name):
 
 @main.command()
 @click.argument("chain_file", metavar="CHAIN", type=click.Path(dir_okay=False, path_type=Path))
-def check(chain_file):
+@click.option("--upgrade", is_flag=True,
+              help="Translate a script of an older MeshLab release (renamed filters and parameters, "
+                   "<xmlfilter>/<xmlparam>, removed parameters) to today's forms and list every change.")
+@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path),
+              help="With --upgrade: write the modern script here (without it, only the changes are listed).")
+def check(chain_file, upgrade, output):
     """Validate a filter script without running it; print its steps."""
+    from symfilter.plugin.mlx import upgrade_mlx_file
+
+    if output is not None and not upgrade:
+        _fail("-o is for --upgrade: `symfilter check --upgrade OLD.mlx -o NEW.mlx`")
     try:
-        chain = read_mlx(chain_file)
+        if upgrade:
+            changes = upgrade_mlx_file(chain_file, output) if output is not None else _upgrade_changes(chain_file)
+            for change in changes:
+                click.echo(f"{chain_file}: {change}")
+            if output is not None:
+                click.echo(f"{output}: written, {len(changes)} change(s)")
+        chain = read_mlx(output if upgrade and output is not None else chain_file)
     except ChainError as error:
         _fail(str(error))
+    except OSError as error:
+        _fail(f"{output}: cannot write: {error.strerror or error}")
+    if not upgrade:
+        _warn_changes(chain_file, chain)
     for index, step in enumerate(chain.steps, start=1):
         click.echo(f"{index}. {step.label} ({step.name})")
     click.echo(f"{chain_file}: ok, {len(chain)} filters")
@@ -267,6 +287,22 @@ def _record_failures(out_dir: Path, outcomes) -> None:
             atomic_write(record, data)
     except OSError:
         pass
+
+
+def _warn_changes(chain_file: Path, chain) -> None:
+    """What reading an older MeshLab script translated or dropped, one warning line each."""
+    for change in getattr(chain, "changes", ()):
+        click.echo(f"symfilter: warning: {chain_file}: {change}", err=True)
+
+
+def _upgrade_changes(chain_file: Path) -> list[str]:
+    """What ``check --upgrade`` would change, without writing anything."""
+    import tempfile
+
+    from symfilter.plugin.mlx import upgrade_mlx_file
+
+    with tempfile.TemporaryDirectory() as scratch:
+        return upgrade_mlx_file(chain_file, Path(scratch) / "upgraded.mlx")
 
 
 class _NotAnObject(TypeError):

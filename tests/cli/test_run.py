@@ -192,3 +192,19 @@ def test_a_scan_whose_name_is_not_utf8_gets_escaped_outputs(tmp_path):
     assert result.exit_code == 0, result.output
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["pyr\\xfe", "pyr\\xfe.json", "pyr\\xfe.mlp",
                                                                       "pyr\\xfe.ply"]
+
+
+def test_check_upgrade_writes_the_modern_script_and_lists_each_change(tmp_path):
+    old = tmp_path / "old.mlx"
+    old.write_text('<!DOCTYPE FilterScript>\n<FilterScript>\n <filter name="Remove Duplicated Vertex"/>\n'
+                   ' <filter name="Compute normals for point sets"><Param type="RichInt" value="10" name="K"/></filter>\n'
+                   '</FilterScript>\n')
+    new = tmp_path / "new.mlx"
+    result = CliRunner().invoke(main, ["check", "--upgrade", str(old), "-o", str(new)])
+    assert result.exit_code == 0, result.output
+    assert "renamed 'Remove Duplicate Vertices'" in result.output and "written, 1 change(s)" in result.output
+    assert '<filter name="Remove Duplicate Vertices"' in new.read_text()
+    again = CliRunner().invoke(main, ["check", "--upgrade", str(new), "-o", str(tmp_path / "same.mlx")])
+    assert "written, 0 change(s)" in again.output  # the modern script needs nothing more
+    plain = CliRunner().invoke(main, ["check", str(old)])
+    assert plain.exit_code == 0 and "warning" in plain.output and "renamed" in plain.output
