@@ -32,11 +32,21 @@ def load(path: str | os.PathLike):
     return load_scan(path)
 
 
-def _current_layer(meshset) -> Any:
+def _viewpoint(meshset, viewpoint) -> Any:
+    """The camera centre (3,) to judge the current mesh from: the one given, else the one
+    :class:`MeshSet` read from the file it loaded (a PLY comment, a PCD ``VIEWPOINT``), else None."""
+    import numpy as np
+
+    if viewpoint is None:
+        viewpoint = getattr(meshset, "_symfilter_viewpoints", {}).get(meshset.current_mesh_id())
+    return None if viewpoint is None else np.asarray(viewpoint, dtype=np.float64).reshape(3)
+
+
+def _current_layer(meshset, viewpoint=None) -> Any:
     """The current mesh as a Cloud (selection, quality, our attributes; pending matrix applied)."""
     from symfilter.plugin.meshlab import MeshLabSession
 
-    session = MeshLabSession.adopt(meshset, getattr(meshset, "_symfilter_viewpoint", None))
+    session = MeshLabSession.adopt(meshset, _viewpoint(meshset, viewpoint))
     return session.cloud(meshset.current_mesh_id())
 
 
@@ -47,19 +57,21 @@ def _add_layers(meshset, layers) -> None:
         add_layer(meshset, cloud)
 
 
-def apply_filter(meshset, name: str, *, keep_input: bool = True, **params: Any) -> list:
+def apply_filter(meshset, name: str, *, keep_input: bool = True, viewpoint=None, **params: Any) -> list:
     """Apply symfilter filter ``name`` to the current mesh of a ``pymeshlab.MeshSet``.
 
     Its outputs are added as new layers (the last becomes current), as MeshLab does for filters
-    that create layers; with ``keep_input=False`` the input layer is deleted. Returns the output
-    Clouds (whose ``meta`` holds what the filter found, e.g. symmetry planes).
+    that create layers; with ``keep_input=False`` the input layer is deleted. ``viewpoint`` (3,):
+    the camera centre (default: what :class:`MeshSet` read from the loaded file; a plain
+    pymeshlab MeshSet knows none, and the completion then assumes the camera at the origin).
+    Returns the output Clouds (whose ``meta`` holds what the filter found, e.g. symmetry planes).
     """
     from symfilter.plugin import registry
 
     spec = registry.get(name)
     step = spec.bind(**params)
     source_id = meshset.current_mesh_id()
-    layers = spec.call(_current_layer(meshset), step.args)
+    layers = spec.call(_current_layer(meshset, viewpoint), step.args)
     if not keep_input:
         meshset.set_current_mesh(source_id)
         meshset.delete_current_mesh()
@@ -67,13 +79,14 @@ def apply_filter(meshset, name: str, *, keep_input: bool = True, **params: Any) 
     return layers
 
 
-def run_chain_on_meshset(meshset, chain, *, keep_input: bool = True):
+def run_chain_on_meshset(meshset, chain, *, keep_input: bool = True, viewpoint=None):
     """Run a chain (an .mlx path or a :class:`~symfilter.plugin.mlx.Chain`) on the current mesh.
 
     By default the final layers are added to ``meshset`` after its own. With
     ``keep_input=False`` the chain runs in place, as pymeshlab's ``apply_filter_script`` does:
     MeshLab built-ins act on the MeshSet itself (its layers, selections, matrices), and where one
-    of our filters runs, its outputs replace the layers. Returns the per-filter report entries.
+    of our filters runs, its outputs replace the layers. ``viewpoint`` as in :func:`apply_filter`.
+    Returns the per-filter report entries.
     """
     from symfilter.plugin.cloud import Document
     from symfilter.plugin.meshlab import MeshLabSession
@@ -83,12 +96,22 @@ def run_chain_on_meshset(meshset, chain, *, keep_input: bool = True):
     if not isinstance(chain, Chain):
         chain = read_mlx(chain)
     if not keep_input:
-        session = MeshLabSession.adopt(meshset, getattr(meshset, "_symfilter_viewpoint", None))
+        session = MeshLabSession.adopt(meshset, _viewpoint(meshset, viewpoint))
         _, entries = run_chain(None, list(chain.steps), session=session)
         return entries
-    doc, entries = run_chain(Document([_current_layer(meshset)]), list(chain.steps))
+    doc, entries = run_chain(Document([_current_layer(meshset, viewpoint)]), list(chain.steps))
     _add_layers(meshset, doc.layers)
     return entries
+
+
+def _file_viewpoint(path) -> Any:
+    """The viewpoint a scan file records, or None (also when symfilter's reader refuses the file)."""
+    from symfilter.plugin.io import ScanError, load_scan
+
+    try:
+        return load_scan(path).viewpoint
+    except (ScanError, OSError, ValueError):
+        return None
 
 
 def _meshset_class():
@@ -110,6 +133,13 @@ def _meshset_class():
 
         def run_chain(self, chain, **options):
             return run_chain_on_meshset(self, chain, **options)
+
+        def load_new_mesh(self, file_name, *args, **kwargs):
+            """pymeshlab's loader; the file's viewpoint (PLY comment, PCD ``VIEWPOINT``) is kept for our filters."""
+            super().load_new_mesh(os.fspath(file_name), *args, **kwargs)
+            viewpoint = _file_viewpoint(file_name)
+            if viewpoint is not None:
+                self.__dict__.setdefault("_symfilter_viewpoints", {})[self.current_mesh_id()] = viewpoint
 
     return MeshSet
 
