@@ -1,0 +1,200 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""Separation benchmark on real Kinect tabletops (mOSD): ``python -m benchmarks.separation``.
+
+Scenes: the mOSD learn split (``learn0..44.pcd``) plus ``test0.pcd`` and ``test33.pcd`` from the shared
+data folder. True objects are mOSD's modified labels >= 20, each part its own object (the dataset's
+model-free annotation: disjoint parts of one object carry different labels). Per true object the score
+is its best IoU with an output object; it is *missed* when that IoU is <= 0.5. An output object that is
+no true object's match (IoU > 0.5, a match is unique at that threshold) is *spurious*. Seconds are the
+separation alone (the file already read), one thread.
+
+The tuning/reporting split is by scene and fixed here: methods are tuned on the tuning half only,
+claims are made on the reporting half (which holds test0 and test33). Never change it.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")  # "one core", as the issue measures
+
+import argparse  # noqa: E402
+import statistics  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Callable, Sequence  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+SHARED_SCANS = HERE.parent.parent / "shared" / "data" / "real-scans"
+
+#: mOSD learn-set categories (mOSD_README.md), scene numbers inclusive
+CATEGORIES = {"boxes": range(0, 17), "stacked": range(17, 25), "occluded": range(25, 33),
+              "cylinders": range(33, 45)}
+TEST_SCENES = {"test0": "boxes", "test33": "cylinders"}
+
+
+@dataclass(frozen=True)
+class Scene:
+    name: str
+    category: str
+    half: str
+    relative_path: str
+
+
+def scenes() -> list[Scene]:
+    """Every scene with its category and half: within a category, even scene numbers tune and odd
+    ones report; test0 and test33 report."""
+    found = [Scene(f"learn{i}", category, "tuning" if i % 2 == 0 else "reporting", f"mosd-learn/learn{i}.pcd")
+             for category, numbers in CATEGORIES.items() for i in numbers]
+    found += [Scene(name, category, "reporting", f"{name}.pcd") for name, category in TEST_SCENES.items()]
+    return found
+
+
+@dataclass
+class SceneScore:
+    scene: Scene
+    best_iou: list[float]
+    outputs: int
+    spurious: int
+    seconds: float
+
+    @property
+    def missed(self) -> int:
+        return sum(iou <= 0.5 for iou in self.best_iou)
+
+
+def true_objects(labels: np.ndarray) -> np.ndarray:
+    """The (n,) object id of every point: the mOSD label for labels >= 20, -1 for table and holes."""
+    return np.where(labels >= 20, labels, -1)
+
+
+def score_scene(truth: np.ndarray, predicted: np.ndarray) -> tuple[list[float], int, int]:
+    """Best IoU per true object, output count and spurious count.
+
+    ``truth`` and ``predicted`` are (n,) int ids over the same points, -1 for none.
+    """
+    true_ids = np.unique(truth[truth >= 0])
+    out_ids = np.unique(predicted[predicted >= 0])
+    if not len(true_ids):
+        return [], len(out_ids), len(out_ids)
+    both = (truth >= 0) & (predicted >= 0)
+    t = np.searchsorted(true_ids, truth[both])
+    p = np.searchsorted(out_ids, predicted[both])
+    intersection = np.zeros((len(true_ids), max(len(out_ids), 1)))
+    np.add.at(intersection, (t, p), 1)
+    true_sizes = np.array([(truth == i).sum() for i in true_ids], float)
+    out_sizes = np.array([(predicted == i).sum() for i in out_ids], float) if len(out_ids) else np.zeros(1)
+    iou = intersection / (true_sizes[:, None] + out_sizes[None, :] - intersection)
+    matched = (iou > 0.5).any(axis=0).sum() if len(out_ids) else 0
+    return iou.max(axis=1).tolist(), len(out_ids), int(len(out_ids) - matched)
+
+
+def predicted_ids(layers, n: int) -> np.ndarray:
+    """(n,) output object id per input point from separate's layers (via the ``point_id`` attribute)."""
+    ids = np.full(n, -1, dtype=np.int64)
+    if not isinstance(layers, list):
+        return ids
+    objects = [layer for layer in layers if layer.role == "object"]
+    for number, layer in enumerate(objects):
+        ids[layer.attrs["point_id"]] = number
+    return ids
+
+
+def separate_with(**options) -> Callable:
+    from symfilter.filters import separate
+
+    return lambda cloud: separate(cloud, **options)
+
+
+#: name -> (description, how to separate a Cloud). ``baseline`` is today's defaults, which are also the
+#: settings of samples/chains/scene-kinect.mlx.
+METHODS: dict[str, tuple[str, Callable[[], Callable]]] = {
+    "baseline": ("separate, plane + Euclidean clusters (defaults = scene-kinect.mlx)", lambda: separate_with()),
+}
+
+
+def run(methods: Sequence[str], halves: Sequence[str], data: Path = SHARED_SCANS,
+        report: Callable[[str], None] = print) -> dict[str, list[SceneScore]]:
+    """Score every method on every scene of ``halves``; scenes are read once."""
+    from symfilter.plugin.io import load_scan
+
+    chosen = [s for s in scenes() if s.half in halves]
+    runners = {name: METHODS[name][1]() for name in methods}
+    results: dict[str, list[SceneScore]] = {name: [] for name in methods}
+    for scene in chosen:
+        cloud = load_scan(data / scene.relative_path)
+        cloud = cloud.with_attrs(point_id=np.arange(len(cloud), dtype=np.int64))
+        truth = true_objects(cloud.attrs["label"])
+        work = cloud.replace(attrs={"point_id": cloud.attrs["point_id"]})  # no ground truth inside the method
+        for name, separate in runners.items():
+            start = time.perf_counter()
+            layers = separate(work)
+            seconds = time.perf_counter() - start
+            best, outputs, spurious = score_scene(truth, predicted_ids(layers, len(cloud)))
+            score = SceneScore(scene, best, outputs, spurious, seconds)
+            results[name].append(score)
+            report(f"{scene.name:8s} {scene.half:9s} {name:10s} mean best-IoU {np.mean(best):.3f} "
+                   f"missed {score.missed}/{len(best)} spurious {spurious} {seconds:.2f} s")
+    return results
+
+
+def summary_rows(results: dict[str, list[SceneScore]]) -> list[dict]:
+    """One row per (half, method, category), plus an ``all`` row per half and method."""
+    rows = []
+    for name, scores in results.items():
+        for half in ("tuning", "reporting"):
+            in_half = [s for s in scores if s.scene.half == half]
+            if not in_half:
+                continue
+            groups = {"all": in_half}
+            for category in CATEGORIES:
+                groups[category] = [s for s in in_half if s.scene.category == category]
+            groups["test0+test33"] = [s for s in in_half if s.scene.name in TEST_SCENES]
+            for group, members in groups.items():
+                if not members:
+                    continue
+                ious = [iou for s in members for iou in s.best_iou]
+                rows.append(dict(half=half, method=name, group=group, scenes=len(members), objects=len(ious),
+                                 mean_best_iou=float(np.mean(ious)) if ious else float("nan"),
+                                 missed=sum(s.missed for s in members),
+                                 spurious=sum(s.spurious for s in members),
+                                 spurious_per_scene=sum(s.spurious for s in members) / len(members),
+                                 median_seconds=statistics.median(s.seconds for s in members)))
+    return rows
+
+
+def markdown(rows: list[dict]) -> str:
+    lines = ["| half | method | scenes | objects | mean best-IoU | missed | spurious (per scene) | s/frame (median) |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['half']} | {r['method']} · {r['group']} | {r['scenes']} | {r['objects']} | "
+                     f"{r['mean_best_iou']:.3f} | {r['missed']} | {r['spurious']} ({r['spurious_per_scene']:.2f}) | "
+                     f"{r['median_seconds']:.2f} |")
+    legend = "\n".join(f"- `{name}`: {description}" for name, (description, _) in METHODS.items())
+    return "\n".join(lines) + "\n\n" + legend + "\n"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.separation", description=__doc__.splitlines()[0])
+    p.add_argument("--methods", nargs="+", choices=sorted(METHODS), default=list(METHODS))
+    p.add_argument("--half", choices=("tuning", "reporting", "both"), default="both")
+    p.add_argument("--data", type=Path, default=SHARED_SCANS, help="the real-scans folder")
+    p.add_argument("--out", type=Path, default=HERE / "separation.md", help="markdown table to write")
+    args = p.parse_args(argv)
+    if not (args.data / "mosd-learn").is_dir():
+        print(f"skipped: {args.data / 'mosd-learn'} is absent", file=sys.stderr)
+        return 0
+    halves = ("tuning", "reporting") if args.half == "both" else (args.half,)
+    text = markdown(summary_rows(run(args.methods, halves, args.data)))
+    args.out.write_text(text)
+    print(text)
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
