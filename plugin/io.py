@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: BSD-3-Clause
-"""Reading scans (PLY, PCD, XYZ, PTS, OBJ, OFF, STL, E57, ...) and writing PLY, atomically.
+"""Reading scans (PLY, PCD, XYZ, PTS, OBJ, OFF, STL, E57, RGB-D frames, ...) and writing PLY, atomically.
 
 Readers are strict: a header that disagrees with its data (PLY element counts, PCD ``POINTS``,
 ``WIDTH * HEIGHT`` and data size, a binary STL's triangle count), a non-numeric text value
@@ -11,6 +11,7 @@ loaders change it on a failed load).
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import re
 import stat
@@ -34,6 +35,12 @@ DEFAULT_MAX_POINTS = 50_000_000
 MAX_COORDINATE = 1e9
 
 _VIEWPOINT_COMMENT = "symfilter viewpoint"
+
+#: an RGB-D frame is ``NAME-depth.png`` (16-bit depth) with ``CAMERA_PARAMS`` beside it and, optionally,
+#: ``NAME-color.png``
+DEPTH_SUFFIX, COLOR_SUFFIX, CAMERA_PARAMS = "-depth.png", "-color.png", "camera_params.json"
+#: depth units per metre when camera_params.json names none: RealSense and Kinect PNGs hold millimetres
+DEFAULT_DEPTH_SCALE = 1000.0
 
 
 class ScanError(ValueError):
@@ -60,7 +67,9 @@ def load_scan(path: str | os.PathLike, *, max_file_mb: float = DEFAULT_MAX_FILE_
         raise ScanError("no such file") from None
     if not stat.S_ISREG(mode):
         raise ScanError(f"not a regular file ({file_kind(mode)})")
-    if suffix not in KNOWN_EXTENSIONS:
+    if is_depth_frame(path):
+        suffix = DEPTH_SUFFIX
+    elif suffix not in KNOWN_EXTENSIONS:
         raise ScanError(f"unknown format {suffix!r}; known: {' '.join(sorted(KNOWN_EXTENSIONS))}")
     size = path.stat().st_size
     if size == 0:
@@ -68,7 +77,9 @@ def load_scan(path: str | os.PathLike, *, max_file_mb: float = DEFAULT_MAX_FILE_
     if size > max_file_mb * 2**20:
         raise ScanError(f"file is {size / 2**20:.0f} MB, over the {max_file_mb:g} MB limit (--max-file-mb)")
     try:
-        if suffix == ".ply":
+        if suffix == DEPTH_SUFFIX:
+            cloud = read_rgbd(path)
+        elif suffix == ".ply":
             cloud = _read_ply(path)
         elif suffix == ".pcd":
             cloud = _read_pcd(path)
@@ -81,6 +92,91 @@ def load_scan(path: str | os.PathLike, *, max_file_mb: float = DEFAULT_MAX_FILE_
     except Exception as error:  # corrupt files raise anything; report it on one line
         raise ScanError(f"cannot read {suffix[1:].upper()}: {one_line(str(error)) or type(error).__name__}") from None
     return _checked(cloud, max_points)
+
+
+def is_scan_file(path: str | os.PathLike) -> bool:
+    """Whether ``load_scan`` reads ``path`` as a scan: a known extension, or the depth image of an
+    RGB-D frame (its colour image is part of that frame, not a scan of its own)."""
+    path = Path(path)
+    return path.suffix.lower() in KNOWN_EXTENSIONS or is_depth_frame(path)
+
+
+def is_depth_frame(path: Path) -> bool:
+    """``NAME-depth.png`` with a ``camera_params.json`` beside it."""
+    return path.name.lower().endswith(DEPTH_SUFFIX) and (path.parent / CAMERA_PARAMS).is_file()
+
+
+def read_intrinsics(path: str | os.PathLike) -> dict[str, float]:
+    """``fx fy cx cy`` (pixels), ``width height`` (or None) and ``depth_scale`` (depth units per metre)
+    from a camera JSON: ``fx fy cx cy`` or RealSense-style ``x_offset y_offset``, ``img_width img_height``."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as error:
+        raise ScanError(f"cannot read {CAMERA_PARAMS}: {one_line(str(error))}") from None
+    if not isinstance(data, dict):
+        raise ScanError(f"{CAMERA_PARAMS} must hold a JSON object")
+    aliases = {"cx": ("cx", "x_offset", "ppx"), "cy": ("cy", "y_offset", "ppy"), "fx": ("fx",), "fy": ("fy",),
+               "width": ("width", "img_width"), "height": ("height", "img_height"),
+               "depth_scale": ("depth_scale",)}
+    found: dict[str, float] = {}
+    for key, names in aliases.items():
+        value = next((data[n] for n in names if n in data), None)
+        if value is None:
+            continue
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
+            raise ScanError(f"{CAMERA_PARAMS} {key} must be a positive number: {value!r}")
+        found[key] = float(value)
+    missing = [k for k in ("fx", "fy", "cx", "cy") if k not in found]
+    if missing:
+        raise ScanError(f"{CAMERA_PARAMS} lacks {' '.join(missing)}")
+    found.setdefault("depth_scale", DEFAULT_DEPTH_SCALE)
+    return found
+
+
+def read_rgbd(depth_path: str | os.PathLike, *, intrinsics: dict[str, float] | None = None,
+              depth_scale: float | None = None, color_path: str | os.PathLike | None = None) -> Cloud:
+    """An organized cloud from a 16-bit depth PNG (+ an 8-bit colour PNG), camera at the origin.
+
+    Axes are OpenCV's (x right, y down, z forward, metres when ``depth_scale`` is units per metre:
+    1000 for millimetres, 5000 for TUM). ``intrinsics`` (``fx fy cx cy``) default to the
+    ``camera_params.json`` beside the depth image, the colour to ``NAME-color.png`` when it exists.
+    Holes (depth 0) are not points; attribute ``pixel`` (n,) int32 holds each point's row-major index
+    ``row * width + column`` and ``meta["grid"] = [width, height]``, so the pixel grid can be rebuilt.
+    """
+    import open3d as o3d
+
+    depth_path = Path(depth_path)
+    if intrinsics is None:
+        intrinsics = read_intrinsics(depth_path.parent / CAMERA_PARAMS)
+    scale = float(depth_scale if depth_scale is not None else intrinsics.get("depth_scale", DEFAULT_DEPTH_SCALE))
+    with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
+        depth = np.asarray(o3d.io.read_image(str(depth_path)))
+    if depth.ndim != 2 or depth.dtype != np.uint16:
+        raise ScanError(f"depth image must be 16-bit single-channel, got {depth.dtype} of shape {depth.shape}")
+    height, width = depth.shape
+    expected = (intrinsics.get("width"), intrinsics.get("height"))
+    if expected[0] is not None and (int(expected[0]), int(expected[1] or height)) != (width, height):
+        raise ScanError(f"depth image is {width} x {height} but {CAMERA_PARAMS} says "
+                        f"{int(expected[0])} x {int(expected[1] or height)}")
+    if color_path is None:
+        sibling = depth_path.with_name(depth_path.name[: -len(DEPTH_SUFFIX)] + COLOR_SUFFIX)
+        color_path = sibling if sibling.is_file() else None
+    colors = None
+    if color_path is not None:
+        with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
+            color = np.asarray(o3d.io.read_image(str(color_path)))
+        if color.shape[:2] != (height, width) or color.dtype != np.uint8 or color.ndim != 3:
+            raise ScanError(f"colour image {Path(color_path).name} must be 8-bit RGB of {width} x {height}, "
+                            f"got {color.dtype} of shape {color.shape}")
+        colors = color.reshape(-1, color.shape[2])[:, :3]
+    pixel = np.flatnonzero(depth.reshape(-1) > 0)
+    row, column = np.divmod(pixel, width)
+    z = depth.reshape(-1)[pixel] / scale
+    points = np.c_[(column - intrinsics["cx"]) * z / intrinsics["fx"], (row - intrinsics["cy"]) * z / intrinsics["fy"], z]
+    name = depth_path.name[: -len(DEPTH_SUFFIX)]
+    return Cloud(points, colors=None if colors is None else colors[pixel] / 255.0,
+                 attrs={"pixel": pixel.astype(np.int32)}, name=safe_name(name), viewpoint=np.zeros(3),
+                 meta={"grid": [width, height]})
 
 
 def safe_name(text: str) -> str:
