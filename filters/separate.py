@@ -1,13 +1,14 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """Separate: split a scene into its support plane and the objects standing on it (PCL, Rusu)."""
 
-from typing import Annotated
+from typing import Annotated, Literal
 
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from symfilter.filters._segment import convexity_segments, median_spacing
 from symfilter.filters._surface import perpendicular_basis
 from symfilter.plugin import Cloud, Length, Param, register, rel
 
@@ -120,6 +121,14 @@ def separate(
     iterations: Annotated[int, Param("RANSAC iterations for the support plane.", range=(1, 10**7))] = 1000,
     seed: Annotated[int, Param("Random seed of the RANSAC; the same seed gives the same plane.",
                                range=(0, 2**31 - 1))] = 0,
+    split: Annotated[Literal["distance", "convexity"],
+                     Param("How objects are told apart: 'distance' joins points closer than cluster_tolerance; "
+                           "'convexity' also cuts concave creases between touching or stacked objects (LCCP).")
+                     ] = "distance",
+    patch_spacings: Annotated[float, Param("Edge of the voxel patches of split='convexity', in median point "
+                                           "spacings of the scan.", range=(1.0, 100.0))] = 6.0,
+    concavity_deg: Annotated[float, Param("Largest concave bend, in degrees, that split='convexity' still "
+                                          "treats as one surface.", range=(0.0, 180.0))] = 10.0,
 ) -> list[Cloud]:
     """Split a scene into the support plane and one layer per object standing on it.
 
@@ -144,6 +153,15 @@ def separate(
     ``cKDTree.query_pairs`` and ``scipy.sparse.csgraph.connected_components``; clusters outside
     ``[min_cluster_size, max_cluster_size]`` and clusters whose median lies below the plane are
     dropped (named in the report), as in PCL's tabletop pipeline.
+
+    ``split="convexity"`` tells apart objects that touch or stand on each other, after the
+    object-centred LCCP (Stein et al., "Object Partitioning using Local Convexity", CVPR 2014; PCL's
+    ``LCCPSegmentation``): the support then ends at the table's own noise (4 robust sigmas), the points
+    above it are grouped into voxel patches of ``patch_spacings`` median point spacings (scale-free),
+    each with the normal of its own points, and neighbouring patches stay joined when their connection
+    is convex, or concave by less than ``concavity_deg``, and passes LCCP's sanity and smoothness
+    tests; segments lighter than ``min_cluster_size`` join their heaviest neighbour. Hand-written on
+    numpy and scipy because PCL has no maintained Python binding; benchmarks/separation.py measures it.
 
     Examples
     --------
@@ -179,8 +197,17 @@ def separate(
         plane, signed = -plane, -signed
     plane = plane + 0.0  # no -0.0 in the JSON
 
+    if split == "convexity":
+        # the table's own noise (4 robust sigmas of its inliers), not the RANSAC band, bounds the support:
+        # the inner bottom of a pot stands a few millimetres above the table
+        noise = 4.0 * 1.4826 * float(np.median(np.abs(signed[on_plane])))
+        on_plane &= signed <= min(max(noise, 1e-3 * plane_distance), plane_distance)
     rest = np.flatnonzero(~on_plane)
-    labels = euclidean_clusters(points[rest], cluster_tolerance)
+    if split == "convexity":
+        labels = _convex_objects(points[rest], cloud.viewpoint, plane, patch_spacings, concavity_deg,
+                                 cluster_tolerance, min_cluster_size)
+    else:
+        labels = euclidean_clusters(points[rest], cluster_tolerance)
     count = int(labels.max()) + 1 if len(labels) else 0
     sizes = np.bincount(labels, minlength=count)
     sums = np.zeros((count, 3))
@@ -218,6 +245,17 @@ def separate(
         layers.append(tagged.select(unassigned).replace(name="unassigned", role="aux", meta=meta))
     layers[0] = layers[0].with_meta(report=report)
     return layers
+
+
+def _convex_objects(points: np.ndarray, viewpoint: np.ndarray | None, plane: np.ndarray, spacings: float,
+                    concavity_deg: float, tolerance: float, min_points: int) -> np.ndarray:
+    """(n,) object labels of the (n, 3) off-plane points: convexity segments within Euclidean clusters."""
+    voxel = spacings * max(median_spacing(points), 1e-12)
+    segments = convexity_segments(points, voxel=voxel, viewpoint=viewpoint, up=plane[:3],
+                                  concavity_deg=concavity_deg, min_segment_points=min_points)
+    clusters = euclidean_clusters(points, tolerance)
+    _, labels = np.unique(np.c_[clusters, segments], axis=0, return_inverse=True)
+    return labels.reshape(-1)
 
 
 def _reattach(points: np.ndarray, signed: np.ndarray, on_plane: np.ndarray, index: np.ndarray,

@@ -1,0 +1,166 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""Convexity segmentation of the points above a table: voxel patches, their adjacency, and the
+LCCP connection test (Stein et al., "Object Partitioning using Local Convexity", CVPR 2014)."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+
+def median_spacing(points: np.ndarray, sample: int = 2000) -> float:
+    """Median distance from a point to its nearest neighbour, on an evenly strided sample; (n, 3) in."""
+    if len(points) < 2:
+        return 0.0
+    probe = points[:: max(1, len(points) // sample)]
+    distances = cKDTree(points).query(probe, k=2)[0][:, 1]
+    return float(np.median(distances))
+
+
+def voxel_patches(points: np.ndarray, size: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Group points by a voxel grid of edge ``size``.
+
+    Returns the (n,) voxel of every point, the (v, 3) centroids and the (v,) point counts; voxels are
+    numbered in the lexicographic order of their grid cells (deterministic).
+    """
+    cells = np.floor((points - points.min(axis=0)) / size).astype(np.int64)
+    _, voxel = np.unique(cells, axis=0, return_inverse=True)
+    voxel = voxel.reshape(-1)
+    counts = np.bincount(voxel)
+    centroids = np.stack([np.bincount(voxel, points[:, axis]) for axis in range(3)], axis=1) / counts[:, None]
+    return voxel, centroids, counts
+
+
+def patch_normals(points: np.ndarray, voxel_of: np.ndarray, centroids: np.ndarray, viewpoint: np.ndarray | None,
+                  up: np.ndarray, radius: float, min_points: int = 5) -> np.ndarray:
+    """(v, 3) unit normals of the voxel patches: the least principal axis of each patch's own points
+    (the (n, 3) ``points``, grouped by ``voxel_of`` (n,)), so that a normal never blends the two sides
+    of a crease; patches of fewer than ``min_points`` points take the normal of their centroid's
+    neighbourhood within ``radius``. Normals point to the camera, or along ``up`` when it is unknown."""
+    import open3d as o3d
+
+    count = len(centroids)
+    sizes = np.bincount(voxel_of, minlength=count).astype(float)
+    local = points - centroids[voxel_of]
+    covariance = np.empty((count, 3, 3))
+    for i in range(3):
+        for j in range(i, 3):
+            covariance[:, i, j] = covariance[:, j, i] = np.bincount(voxel_of, local[:, i] * local[:, j], count)
+    normals = np.linalg.eigh(covariance / np.maximum(sizes, 1)[:, None, None])[1][:, :, 0]
+    sparse = sizes < min_points
+    if sparse.any():
+        cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(centroids))
+        cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=radius, max_nn=30))
+        normals[sparse] = np.asarray(cloud.normals)[sparse]
+    towards = (viewpoint - centroids) if viewpoint is not None else np.broadcast_to(up, centroids.shape)
+    flip = np.einsum("ij,ij->i", normals, towards) < 0
+    normals[flip] *= -1
+    return normals
+
+
+def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise angle between (m, 3) vectors, in degrees (0 for a zero vector)."""
+    cosine = np.einsum("ij,ij->i", a, b) / np.maximum(np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-300)
+    return np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0)))
+
+
+def convex_edges(centroids: np.ndarray, normals: np.ndarray, pairs: np.ndarray, *, concavity_deg: float,
+                 smoothness: float, voxel: float, seed: float, sanity: bool = True,
+                 reliable: np.ndarray | None = None) -> np.ndarray:
+    """Which adjacency ``pairs`` (m, 2) join one object: LCCP's ``connIsConvex`` on every pair at once.
+
+    A connection is kept when it is convex (normals turn away from each other), or concave by less than
+    ``concavity_deg``; convex-looking connections whose direction runs along the two surfaces'
+    intersection line are refused (LCCP's sanity criterion: a box on a box), and so are steps between
+    nearly parallel patches higher than ``smoothness * voxel`` beyond what the normals explain.
+    A convex connection counts only between ``reliable`` (v,) patches (when given): a patch seen edge-on
+    has a normal whose side the camera cannot tell, and a flipped normal makes a concave crease look
+    convex. Returns an (m,) bool array.
+    """
+    source, target = pairs[:, 0], pairs[:, 1]
+    n_s, n_t = normals[source], normals[target]
+    t_to_s = centroids[source] - centroids[target]
+    normal_angle = _angle_deg(n_s, n_t)
+    convex = np.einsum("ij,ij->i", n_s - n_t, t_to_s) >= 0
+    if reliable is not None:
+        convex &= reliable[source] & reliable[target]
+    keep = convex | (normal_angle < concavity_deg)
+    crossing = np.cross(n_s, n_t)
+    if sanity:
+        intersection = _angle_deg(crossing, t_to_s)
+        intersection = np.minimum(intersection, 180.0 - intersection)
+        threshold = 60.0 / (1.0 + np.exp(-0.25 * (normal_angle - 25.0)))
+        keep &= intersection >= threshold
+    expected = np.linalg.norm(crossing, axis=1) * seed
+    step = np.minimum(np.abs(np.einsum("ij,ij->i", t_to_s, n_s)), np.abs(np.einsum("ij,ij->i", t_to_s, n_t)))
+    keep &= step <= expected + smoothness * voxel
+    return keep
+
+
+def merge_small(labels: np.ndarray, pairs: np.ndarray, sizes_of: np.ndarray, min_size: float,
+                max_rounds: int = 8) -> np.ndarray:
+    """Give every segment lighter than ``min_size`` to the heaviest segment it touches, as LCCP's
+    ``mergeSmallSegments``. ``labels`` (v,) per node, ``pairs`` (m, 2) adjacency, ``sizes_of`` (v,)
+    node weights; returns the new (v,) labels.
+
+    In a round a segment only moves to a neighbour that ranks higher (heavier, or as heavy with a lower
+    label), so the moves form a forest and following them (pointer jumping) ends at a root; rounds
+    repeat while a light segment still moves (one that touched only lighter ones may now touch more).
+    """
+    for _ in range(max_rounds):
+        count = int(labels.max()) + 1
+        weight = np.bincount(labels, sizes_of, minlength=count)
+        a, b = labels[pairs[:, 0]], labels[pairs[:, 1]]
+        across = a != b
+        a, b = np.r_[a[across], b[across]], np.r_[b[across], a[across]]
+        moves = ((weight[b] > weight[a]) | ((weight[b] == weight[a]) & (b < a))) & (weight[a] < min_size)
+        a, b = a[moves], b[moves]
+        if not len(a):
+            break
+        order = np.lexsort((b, -weight[b], a))
+        a, b = a[order], b[order]
+        first = np.r_[True, a[1:] != a[:-1]]
+        target = np.arange(count)
+        target[a[first]] = b[first]
+        while not np.array_equal(target[target], target):
+            target = target[target]
+        labels = target[labels]
+    return labels
+
+
+def convexity_segments(points: np.ndarray, *, voxel: float, viewpoint: np.ndarray | None, up: np.ndarray,
+                       concavity_deg: float = 10.0, smoothness: float = 3.0, normal_radius: float = 3.0,
+                       grazing_deg: float = 80.0, adjacency: float = 1.5, min_segment_points: int = 0) -> np.ndarray:
+    """(n,) segment label per point (``0..k-1``, numbered by first voxel) of the (n, 3) ``points``.
+
+    Voxels of edge ``voxel`` are the patches (LCCP uses supervoxels); neighbours are voxels whose
+    centroids lie within two voxel edges; normals come from ``normal_radius`` voxel edges. Segments
+    are the connected components of the kept connections (:func:`convex_edges`), then segments of
+    fewer than ``min_segment_points`` points are merged into their largest neighbour.
+    """
+    if len(points) == 0:
+        return np.empty(0, dtype=np.int64)
+    voxel_of, centroids, counts = voxel_patches(points, voxel)
+    normals = patch_normals(points, voxel_of, centroids, viewpoint, up, normal_radius * voxel)
+    pairs = cKDTree(centroids).query_pairs(adjacency * voxel, output_type="ndarray")
+    if len(pairs):
+        if viewpoint is not None:
+            sight = viewpoint - centroids
+            facing = np.einsum("ij,ij->i", normals, sight) / np.linalg.norm(sight, axis=1)
+            reliable = (facing > np.cos(np.radians(grazing_deg))) & (counts >= 5)
+        else:
+            reliable = None
+        keep = convex_edges(centroids, normals, pairs, concavity_deg=concavity_deg, smoothness=smoothness,
+                            voxel=voxel, seed=adjacency * voxel, reliable=reliable)
+        joined = pairs[keep]
+    else:
+        joined = np.empty((0, 2), dtype=np.int64)
+    graph = coo_matrix((np.ones(len(joined), dtype=np.int8), (joined[:, 0], joined[:, 1])),
+                       shape=(len(centroids), len(centroids)))
+    labels = connected_components(graph, directed=False)[1]
+    if min_segment_points > 0 and len(pairs):
+        labels = merge_small(labels, pairs, counts.astype(float), min_segment_points)
+    _, labels = np.unique(labels, return_inverse=True)
+    return labels.reshape(-1)[voxel_of]

@@ -1,0 +1,102 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""separate(split="convexity"): touching and stacked boxes come apart where distance alone cannot."""
+
+import numpy as np
+
+from symfilter.filters import separate
+from symfilter.filters._segment import convex_edges, merge_small
+from symfilter.plugin import Cloud
+
+CAMERA = np.array([3.0, 2.5, 2.0])
+
+
+def visible_faces(low, high, spacing):
+    """Points on the +x, +y and +z faces of the box [low, high] (the faces CAMERA sees)."""
+    low, high = np.asarray(low, float), np.asarray(high, float)
+    parts = []
+    for axis in range(3):
+        a, b = [i for i in range(3) if i != axis]
+        u, v = np.meshgrid(np.arange(low[a], high[a] + 1e-9, spacing), np.arange(low[b], high[b] + 1e-9, spacing))
+        face = np.empty((u.size, 3))
+        face[:, a], face[:, b], face[:, axis] = u.ravel(), v.ravel(), high[axis]
+        parts.append(face)
+    return np.unique(np.round(np.concatenate(parts), 9), axis=0)
+
+
+def scene(*boxes, spacing=0.01, noise=0.0005, seed=0):
+    """A table z = 0 with boxes on it; returns the cloud and the (n,) box number (-1 = table)."""
+    u, v = np.meshgrid(np.arange(-0.5, 1.5, spacing), np.arange(-0.5, 1.5, spacing))
+    table = np.c_[u.ravel(), v.ravel(), np.zeros(u.size)]
+    faces = [visible_faces(*box, spacing) for box in boxes]
+    owner = np.concatenate([np.full(len(table), -1)] + [np.full(len(f), i) for i, f in enumerate(faces)])
+    points = np.concatenate([table, *faces])
+    # a box's faces hide whatever lies inside another box: keep only points on no box's interior
+    hidden = np.zeros(len(points), bool)
+    for i, (low, high) in enumerate(boxes):
+        inside = np.all((points > np.asarray(low) + 1e-6) & (points < np.asarray(high) - 1e-6), axis=1)
+        hidden |= inside & (owner != i)
+    points = points + np.random.default_rng(seed).normal(0, noise, points.shape)
+    return Cloud(points[~hidden], viewpoint=CAMERA), owner[~hidden]
+
+
+def best_iou(layers, truth, count):
+    objects = [layer for layer in layers if layer.role == "object"]
+    scores = []
+    for box in range(count):
+        members = truth == box
+        scores.append(max(((members[layer.attrs["point_id"]]).sum()
+                           / (members.sum() + len(layer) - members[layer.attrs["point_id"]].sum()))
+                          for layer in objects))
+    return scores
+
+
+def with_ids(cloud):
+    return cloud.with_attrs(point_id=np.arange(len(cloud)))
+
+
+def test_a_box_on_a_box_comes_apart_by_convexity_only():
+    cloud, truth = scene(((0.0, 0.0, 0.0), (0.6, 0.5, 0.3)), ((0.15, 0.1, 0.3), (0.45, 0.4, 0.6)))
+    by_distance = separate(with_ids(cloud), min_cluster_size=200)
+    assert sum(layer.role == "object" for layer in by_distance) == 1
+    layers = separate(with_ids(cloud), split="convexity", min_cluster_size=200)
+    assert [layer.name for layer in layers if layer.role == "object"] == ["object-00", "object-01"]
+    assert min(best_iou(layers, truth, 2)) > 0.9
+
+
+def test_touching_boxes_come_apart():
+    cloud, truth = scene(((0.0, 0.0, 0.0), (0.4, 0.4, 0.3)), ((0.4, 0.05, 0.0), (0.7, 0.35, 0.45)))
+    layers = separate(with_ids(cloud), split="convexity", min_cluster_size=200)
+    assert sum(layer.role == "object" for layer in layers) == 2
+    assert min(best_iou(layers, truth, 2)) > 0.9
+    assert layers[0].meta["support_plane"] == layers[-1].meta["support_plane"]
+
+
+def test_convexity_split_is_repeatable_and_scale_free():
+    cloud, _ = scene(((0.0, 0.0, 0.0), (0.6, 0.5, 0.3)), ((0.15, 0.1, 0.3), (0.45, 0.4, 0.6)))
+    first = separate(cloud, split="convexity", min_cluster_size=200)
+    again = separate(cloud, split="convexity", min_cluster_size=200)
+    scaled = separate(cloud.replace(points=cloud.points * 1000.0, viewpoint=CAMERA * 1000.0), split="convexity",
+                      min_cluster_size=200)
+    assert [len(a) for a in first] == [len(b) for b in again] == [len(c) for c in scaled]
+    assert all(np.array_equal(a.points, b.points) for a, b in zip(first, again))
+
+
+def test_concave_crease_is_cut_and_convex_edge_kept():
+    centroids = np.array([[0.0, 0, 0], [0.1, 0, 0], [0.0, 0, 0.1]])
+    up, side = np.array([0, 0, 1.0]), np.array([1.0, 0, 0])
+    # floor (up) meeting a wall behind it (facing +x): concave; a box top (up) over its front face: convex
+    concave = convex_edges(np.array([[0.1, 0, 0], [0.0, 0, 0.1]]), np.array([up, side]), np.array([[0, 1]]),
+                           concavity_deg=10, smoothness=3, voxel=0.05, seed=0.1)
+    convex = convex_edges(np.array([[0.0, 0, 0.1], [0.1, 0, 0.0]]), np.array([up, side]), np.array([[0, 1]]),
+                          concavity_deg=10, smoothness=3, voxel=0.05, seed=0.1)
+    flat = convex_edges(centroids[:2], np.array([up, up]), np.array([[0, 1]]), concavity_deg=10, smoothness=3,
+                        voxel=0.05, seed=0.1)
+    assert concave.tolist() == [False] and convex.tolist() == [True] and flat.tolist() == [True]
+
+
+def test_small_segments_join_their_heaviest_neighbour():
+    # segments: 0 (weight 10) - 1 (1) - 2 (5) - 3 (1, isolated); the light ones join the heaviest neighbour
+    labels = np.array([0, 1, 2, 3])
+    pairs = np.array([[0, 1], [1, 2]])
+    merged = merge_small(labels, pairs, np.array([10.0, 1.0, 5.0, 1.0]), min_size=6)
+    assert merged.tolist() == [0, 0, 0, 3]
