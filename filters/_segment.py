@@ -131,7 +131,7 @@ def merge_small(labels: np.ndarray, pairs: np.ndarray, sizes_of: np.ndarray, min
 
 
 def convexity_segments(points: np.ndarray, *, voxel: float, viewpoint: np.ndarray | None, up: np.ndarray,
-                       concavity_deg: float = 10.0, smoothness: float = 3.0, normal_radius: float = 3.0,
+                       concavity_deg: float = 10.0, smoothness: float = 0.5, normal_radius: float = 3.0,
                        grazing_deg: float = 80.0, adjacency: float = 1.5, min_segment_points: int = 0) -> np.ndarray:
     """(n,) segment label per point (``0..k-1``, numbered by first voxel) of the (n, 3) ``points``.
 

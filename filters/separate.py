@@ -57,8 +57,8 @@ def fit_plane(points: np.ndarray, distance: float, iterations: int, seed: int,
               max_scored: int = 20000) -> tuple[np.ndarray, np.ndarray]:
     """RANSAC plane ``[a, b, c, d]`` (unit normal, ``n·x + d = 0``) and the inlier mask.
 
-    Seeded numpy RANSAC (Fischler & Bolles, CACM 24(6), 1981): open3d's ``segment_plane`` gives
-    different planes from run to run even after ``o3d.utility.random.seed``. All hypotheses are
+    Seeded numpy RANSAC (Fischler & Bolles, CACM 24(6), 1981), kept for ``split="distance"`` so that
+    its planes stay as recorded (:func:`fit_plane_open3d` is the faster one). All hypotheses are
     drawn at once, scored on a seeded sample of at most ``max_scored`` points, and the best is
     refined by least squares on its inliers (as PCL's ``optimizeModelCoefficients``), robustly.
     """
@@ -80,7 +80,29 @@ def fit_plane(points: np.ndarray, distance: float, iterations: int, seed: int,
         counts[start:stop] = np.count_nonzero(
             np.abs(scored @ normals[start:stop].T + offsets[start:stop]) <= distance, axis=0)
     best = int(np.argmax(counts))
-    model = np.append(normals[best], offsets[best])
+    return _refined(points, np.append(normals[best], offsets[best]), distance)
+
+
+def fit_plane_open3d(points: np.ndarray, distance: float, iterations: int, seed: int,
+                     max_sampled: int = 20000) -> tuple[np.ndarray, np.ndarray]:
+    """As :func:`fit_plane`, with open3d's ``segment_plane`` on an evenly strided sample of at most
+    ``max_sampled`` points (C++, about 10x faster here); repeatable under ``o3d.utility.random.seed``
+    (checked in MESHLAB-FACTS.md), then refined on all points in the same way."""
+    import open3d as o3d
+
+    sample = points[:: max(1, -(-len(points) // max_sampled))]
+    if len(sample) < 3:
+        return np.zeros(4), np.zeros(len(points), dtype=bool)
+    o3d.utility.random.seed(seed)
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(sample))
+    model = np.asarray(cloud.segment_plane(distance, 3, iterations)[0], dtype=np.float64)
+    if not np.isfinite(model).all() or np.linalg.norm(model[:3]) == 0:
+        return np.zeros(4), np.zeros(len(points), dtype=bool)
+    return _refined(points, model / np.linalg.norm(model[:3]), distance)
+
+
+def _refined(points: np.ndarray, model: np.ndarray, distance: float) -> tuple[np.ndarray, np.ndarray]:
+    """The plane ``model`` refit to its inliers' core, its inlier mask, and a canonical sign."""
     for _ in range(3):
         residual = np.abs(points @ model[:3] + model[3])
         inliers = residual <= distance
@@ -180,7 +202,8 @@ def separate(
     problem = is_degenerate(points, 1e-12 * max(diagonal, 1.0))
     if problem is not None:
         return cloud.with_meta(report={"points": len(cloud), "warnings": [f"{problem}; nothing separated"]})
-    plane, on_plane = fit_plane(points, plane_distance, iterations, seed)
+    ransac = fit_plane_open3d if split == "convexity" else fit_plane
+    plane, on_plane = ransac(points, plane_distance, iterations, seed)
     inliers = int(on_plane.sum())
     if inliers < max(3, min_plane_fraction * len(cloud)):
         warning = (f"the best plane holds {inliers} of {len(cloud)} points (< {min_plane_fraction:g}): "
@@ -200,9 +223,17 @@ def separate(
     if split == "convexity":
         # the table's own noise (4 robust sigmas of its inliers), not the RANSAC band, bounds the support:
         # the inner bottom of a pot stands a few millimetres above the table
-        noise = 4.0 * 1.4826 * float(np.median(np.abs(signed[on_plane])))
-        on_plane &= signed <= min(max(noise, 1e-3 * plane_distance), plane_distance)
+        # depth noise grows with the squared range (Khoshelham & Elberink, Sensors 12(2), 2012): the band
+        # is 4 robust sigmas of range-normalised residuals, shrunk while the table holds most of it
+        if cloud.viewpoint is not None:
+            ranges = np.linalg.norm(points - cloud.viewpoint, axis=1)
+            growth = (ranges / np.median(ranges[on_plane])) ** 2
+        else:
+            growth = np.ones(len(points))
+        plane, signed, on_plane = _fit_table(points, plane, on_plane, growth, plane_distance, iterations, seed)
     rest = np.flatnonzero(~on_plane)
+    if split == "convexity":
+        rest = rest[_over_table(points, on_plane, rest, plane)]
     if split == "convexity":
         labels = _convex_objects(points[rest], cloud.viewpoint, plane, patch_spacings, concavity_deg,
                                  cluster_tolerance, min_cluster_size)
@@ -245,6 +276,47 @@ def separate(
         layers.append(tagged.select(unassigned).replace(name="unassigned", role="aux", meta=meta))
     layers[0] = layers[0].with_meta(report=report)
     return layers
+
+
+def _fit_table(points: np.ndarray, plane: np.ndarray, on_plane: np.ndarray, growth: np.ndarray,
+               distance: float, iterations: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Narrow the RANSAC band (``distance`` wide, ``on_plane`` (n,) bool) to the table's own noise:
+    4 robust sigmas of the residuals divided by ``growth`` (n,), shrunk while the table holds most of
+    the band, then a second RANSAC at that width among the first band's points (a wide band tilts
+    towards whatever stands on the table). Returns the plane (oriented as given), the (n,) signed
+    distances and the new (n,) support mask (below the table: within ``distance``)."""
+    band = distance
+    signed = points @ plane[:3] + plane[3]
+    inside = on_plane.copy()
+    for _ in range(4):
+        band = min(max(4.0 * 1.4826 * float(np.median(np.abs(signed[inside]) / growth[inside])),
+                       1e-3 * distance), band)
+        inside = np.abs(signed) <= band * growth
+    slab = np.flatnonzero(on_plane)
+    refined, thin = fit_plane_open3d(points[slab], band * float(np.median(growth[slab])), iterations, seed)
+    if thin.sum() >= 0.5 * len(slab):
+        refined = refined if refined[:3] @ plane[:3] >= 0 else -refined
+        plane = refined + 0.0
+        signed = points @ plane[:3] + plane[3]
+    return plane, signed, (signed <= band * growth) & (signed >= -distance)
+
+
+def _over_table(points: np.ndarray, on_plane: np.ndarray, candidates: np.ndarray, plane: np.ndarray,
+                sample: int = 4000) -> np.ndarray:
+    """(k,) bool: which ``candidates`` (indices into the (n, 3) ``points``) project inside the convex
+    hull of the table's points on the plane; what stands beyond the table's edge is no object on it."""
+    from scipy.spatial import ConvexHull, Delaunay, QhullError
+
+    first, second = perpendicular_basis(plane[:3])
+    table = np.flatnonzero(on_plane)
+    table = table[:: max(1, len(table) // sample)]
+    flat = lambda ids: np.c_[points[ids] @ first, points[ids] @ second]  # noqa: E731
+    try:
+        corners = flat(table)
+        hull = Delaunay(corners[ConvexHull(corners).vertices])
+    except QhullError:  # a degenerate table (a line): keep everything
+        return np.ones(len(candidates), dtype=bool)
+    return hull.find_simplex(flat(candidates)) >= 0
 
 
 def _convex_objects(points: np.ndarray, viewpoint: np.ndarray | None, plane: np.ndarray, spacings: float,

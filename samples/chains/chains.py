@@ -26,6 +26,9 @@ def thesis_stages(mirror: dict) -> list:
             _step("make-corners"), _step("mirror-complete", voxel_size=0.1, accept_score=2.0, **mirror)]
 
 
+#: separate's settings for real tabletop frames, chosen on the tuning half of benchmarks/separation.py
+TABLETOP = dict(split="convexity", min_cluster_size=200)
+
 IMPROVED = dict(score="visibility", max_free_space=0.02, plane_bisectors=True, refine_planes=True, mirror_source="input",
                 output_voxel_factor=0.0)
 
@@ -47,6 +50,10 @@ def chains() -> dict[str, Chain]:
                              _step("split-planes", distance=rel(0.0055)), _step("make-corners"),
                              _step("mirror-complete", voxel_size=rel(0.037), score="visibility"),
                              _step("mesh", method="poisson")),
+        "tabletop": chain_of(_step("separate", **TABLETOP)),
+        # other objects may hide parts of each one: an empty silhouette pixel is no evidence there
+        "tabletop-complete": chain_of(_step("separate", **TABLETOP),
+                                      _step("symmetry-complete", silhouette_free=False, fill_bottom=True)),
         "mixed-meshlab": chain_of(
             "Remove Duplicate Vertices", _step("voxelize", voxel_size=rel(0.02)),
             MeshLabStep.from_mlx("Compute normals for point sets", [  # Param attributes as MeshLab writes them

@@ -30,10 +30,10 @@ def scene(*boxes, spacing=0.01, noise=0.0005, seed=0):
     faces = [visible_faces(*box, spacing) for box in boxes]
     owner = np.concatenate([np.full(len(table), -1)] + [np.full(len(f), i) for i, f in enumerate(faces)])
     points = np.concatenate([table, *faces])
-    # a box's faces hide whatever lies inside another box: keep only points on no box's interior
+    # a box hides whatever lies inside it or on its faces (where another box touches it)
     hidden = np.zeros(len(points), bool)
     for i, (low, high) in enumerate(boxes):
-        inside = np.all((points > np.asarray(low) + 1e-6) & (points < np.asarray(high) - 1e-6), axis=1)
+        inside = np.all((points >= np.asarray(low) - 1e-6) & (points <= np.asarray(high) + 1e-6), axis=1)
         hidden |= inside & (owner != i)
     points = points + np.random.default_rng(seed).normal(0, noise, points.shape)
     return Cloud(points[~hidden], viewpoint=CAMERA), owner[~hidden]
