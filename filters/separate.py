@@ -1,6 +1,7 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """Separate: split a scene into its support plane and the objects standing on it (PCL, Rusu)."""
 
+import logging
 from typing import Annotated, Literal
 
 import numpy as np
@@ -123,6 +124,15 @@ def _refined(points: np.ndarray, model: np.ndarray, distance: float) -> tuple[np
     return model, inliers
 
 
+_LOG = logging.getLogger(__name__)
+
+
+def _left_whole(cloud: Cloud, report: dict, warning: str) -> Cloud:
+    """The scene unchanged, with ``warning`` in its report and on one log line (stderr by default)."""
+    _LOG.warning("separate: %s: %s", cloud.name, warning)
+    return cloud.with_meta(report={**report, "warnings": [warning]})
+
+
 def _clean_meta(cloud: Cloud, **meta) -> dict:
     return {**{k: v for k, v in cloud.meta.items() if k != "report"}, **meta}
 
@@ -201,15 +211,14 @@ def separate(
     diagonal = cloud.bbox_diagonal
     problem = is_degenerate(points, 1e-12 * max(diagonal, 1.0))
     if problem is not None:
-        return cloud.with_meta(report={"points": len(cloud), "warnings": [f"{problem}; nothing separated"]})
+        return _left_whole(cloud, {"points": len(cloud)}, f"{problem}; nothing separated")
     ransac = fit_plane_open3d if split == "convexity" else fit_plane
     plane, on_plane = ransac(points, plane_distance, iterations, seed)
     inliers = int(on_plane.sum())
     if inliers < max(3, min_plane_fraction * len(cloud)):
         warning = (f"the best plane holds {inliers} of {len(cloud)} points (< {min_plane_fraction:g}): "
                    "no support plane, the scene is left whole")
-        return cloud.with_meta(report={"points": len(cloud), "plane": plane.tolist(), "plane_inliers": inliers,
-                                       "warnings": [warning]})
+        return _left_whole(cloud, {"points": len(cloud), "plane": plane.tolist(), "plane_inliers": inliers}, warning)
     signed = points @ plane[:3] + plane[3]
     if cloud.viewpoint is not None:
         flip = cloud.viewpoint @ plane[:3] + plane[3] < 0
@@ -255,8 +264,7 @@ def separate(
     report = {"points": len(cloud), "plane": plane.tolist(), "plane_inliers": inliers,
               "clusters": len(kept), "sizes": [int(sizes[k]) for k in kept], "dropped": dropped}
     if not kept:
-        report["warnings"] = ["no object stands on the support plane; nothing separated"]
-        return cloud.with_meta(report=report)
+        return _left_whole(cloud, report, "no object stands on the support plane; nothing separated")
 
     index = np.full(len(cloud), -1, dtype=np.int32)
     rank = np.full(count, -1, dtype=np.int32)

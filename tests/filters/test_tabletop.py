@@ -1,0 +1,66 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""samples/chains/tabletop.mlx on real frames (test0, test33) and on frames with no table or nothing on it."""
+
+from __future__ import annotations
+
+import importlib
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from symfilter.plugin import Cloud
+from symfilter.plugin.io import load_scan, save_ply
+from symfilter.plugin.mlx import read_mlx
+
+ROOT = Path(__file__).resolve().parents[2]
+TABLETOP = ROOT / "samples" / "chains" / "tabletop.mlx"
+SYMFILTER = Path(sys.executable).parent / "symfilter"
+if str(ROOT) not in sys.path:  # dash installs an unrelated top-level ``benchmarks`` package
+    sys.path.insert(0, str(ROOT))
+separation = importlib.import_module("benchmarks.separation")
+
+
+def run_chain(cloud: Cloud):
+    from symfilter.plugin.cloud import Document
+    from symfilter.plugin.script import run_chain as run
+
+    return run(Document([cloud]), list(read_mlx(TABLETOP).steps))[0].layers
+
+
+@pytest.mark.parametrize("scene, objects, least_iou", [("test0", 2, 0.97), ("test33", 5, 0.95)])
+def test_tabletop_separates_test0_and_test33(shared_data, scene, objects, least_iou):
+    cloud = load_scan(shared_data / "real-scans" / f"{scene}.pcd")
+    truth = separation.true_objects(cloud.attrs["label"])
+    work = cloud.replace(attrs={"point_id": np.arange(len(cloud))})
+    layers = run_chain(work)
+    best, outputs, spurious = separation.score_scene(truth, separation.predicted_ids(layers, len(cloud)))
+    assert len(best) == objects and outputs == objects and spurious == 0
+    assert min(best) >= least_iou
+    support = next(layer for layer in layers if layer.role == "support")
+    assert np.count_nonzero(truth[support.attrs["point_id"]] >= 0) < 0.02 * np.count_nonzero(truth >= 0)
+
+
+def _run_cli(tmp_path: Path, cloud: Cloud) -> tuple[subprocess.CompletedProcess, Cloud]:
+    scan = tmp_path / "scene.ply"
+    save_ply(cloud, scan)
+    done = subprocess.run([str(SYMFILTER), "run", "-o", str(tmp_path / "out"), str(TABLETOP), str(scan)],
+                          capture_output=True, text=True, timeout=120)
+    return done, load_scan(tmp_path / "out" / "scene.ply")
+
+
+@pytest.mark.parametrize("kind, words", [("no table", "no support plane"), ("empty table", "no object stands")])
+def test_a_frame_without_objects_on_a_table_says_so_in_one_line(tmp_path, kind, words):
+    rng = np.random.default_rng(4)
+    if kind == "no table":
+        points = rng.uniform(0, 1, (3000, 3))  # a cloud of clutter: no plane holds a fifth of it
+    else:
+        u, v = np.meshgrid(np.linspace(-0.5, 0.5, 60), np.linspace(0.5, 1.5, 60))
+        points = np.c_[u.ravel(), 0.4 + 0.2 * v.ravel(), v.ravel()] + rng.normal(0, 0.001, (3600, 3))
+    done, written = _run_cli(tmp_path, Cloud(points, viewpoint=(0, 0, 0)))
+    assert done.returncode == 0, done.stderr
+    said = [line for line in done.stderr.splitlines() if line.startswith("separate:")]
+    assert len(said) == 1 and words in said[0] and "scene" in said[0]
+    assert len(written) == len(points)  # the scene as-is
