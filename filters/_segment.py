@@ -19,15 +19,28 @@ def median_spacing(points: np.ndarray, sample: int = 2000) -> float:
     return float(np.median(distances))
 
 
+def row_ids(rows: np.ndarray) -> np.ndarray:
+    """(n,) ids ``0..k-1`` of the distinct rows of the (n, d) non-negative int ``rows``, in their
+    lexicographic order: ``np.unique(rows, axis=0, return_inverse=True)[1]`` through one mixed-radix
+    int64 key (a 1-D sort, several times faster than unique over rows)."""
+    if len(rows) == 0:
+        return np.empty(0, dtype=np.int64)
+    radix = rows.max(axis=0).astype(np.int64) + 1
+    if float(np.prod(radix.astype(float))) >= 2.0**62:  # the key would overflow: fall back
+        return np.unique(rows, axis=0, return_inverse=True)[1].reshape(-1)
+    key = np.zeros(len(rows), dtype=np.int64)
+    for column, size in zip(rows.T, radix):
+        key = key * size + column
+    return np.unique(key, return_inverse=True)[1].reshape(-1)
+
+
 def voxel_patches(points: np.ndarray, size: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Group points by a voxel grid of edge ``size``.
 
     Returns the (n,) voxel of every point, the (v, 3) centroids and the (v,) point counts; voxels are
     numbered in the lexicographic order of their grid cells (deterministic).
     """
-    cells = np.floor((points - points.min(axis=0)) / size).astype(np.int64)
-    _, voxel = np.unique(cells, axis=0, return_inverse=True)
-    voxel = voxel.reshape(-1)
+    voxel = row_ids(np.floor((points - points.min(axis=0)) / size).astype(np.int64))
     counts = np.bincount(voxel)
     centroids = np.stack([np.bincount(voxel, points[:, axis]) for axis in range(3)], axis=1) / counts[:, None]
     return voxel, centroids, counts

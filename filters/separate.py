@@ -9,7 +9,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from symfilter.filters._segment import convexity_segments, median_spacing
+from symfilter.filters._segment import convexity_segments, median_spacing, row_ids
 from symfilter.filters._surface import perpendicular_basis
 from symfilter.plugin import Cloud, Length, Param, register, rel
 
@@ -29,9 +29,7 @@ def euclidean_clusters(points: np.ndarray, tolerance: float, cells_per_tolerance
         return np.empty(0, dtype=np.int64)
     if tolerance <= 0:
         return np.arange(len(points))
-    cells = np.floor((points - points.min(axis=0)) / (tolerance / cells_per_tolerance)).astype(np.int64)
-    _, cell = np.unique(cells, axis=0, return_inverse=True)
-    cell = cell.reshape(-1)
+    cell = row_ids(np.floor((points - points.min(axis=0)) / (tolerance / cells_per_tolerance)).astype(np.int64))
     counts = np.bincount(cell)
     centroids = np.zeros((len(counts), 3))
     np.add.at(centroids, cell, points)
@@ -334,8 +332,7 @@ def _convex_objects(points: np.ndarray, viewpoint: np.ndarray | None, plane: np.
     segments = convexity_segments(points, voxel=voxel, viewpoint=viewpoint, up=plane[:3],
                                   concavity_deg=concavity_deg, min_segment_points=min_points)
     clusters = euclidean_clusters(points, tolerance)
-    _, labels = np.unique(np.c_[clusters, segments], axis=0, return_inverse=True)
-    return labels.reshape(-1)
+    return row_ids(np.c_[clusters, segments])
 
 
 def _reattach(points: np.ndarray, signed: np.ndarray, on_plane: np.ndarray, index: np.ndarray,

@@ -100,3 +100,12 @@ def test_small_segments_join_their_heaviest_neighbour():
     pairs = np.array([[0, 1], [1, 2]])
     merged = merge_small(labels, pairs, np.array([10.0, 1.0, 5.0, 1.0]), min_size=6)
     assert merged.tolist() == [0, 0, 0, 3]
+
+
+def test_row_ids_number_rows_as_unique_over_rows_does():
+    from symfilter.filters._segment import row_ids
+
+    rows = np.random.default_rng(2).integers(0, 7, (500, 3))
+    assert np.array_equal(row_ids(rows), np.unique(rows, axis=0, return_inverse=True)[1].reshape(-1))
+    huge = np.array([[2**40, 0, 2**30], [0, 2**40, 1], [2**40, 0, 2**30]])  # the key would overflow
+    assert row_ids(huge).tolist() == [1, 0, 1]
