@@ -1,0 +1,51 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""benchmarks/separation.py: the fixed split and the metric (best IoU per true object, missed, spurious)."""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # dash installs an unrelated top-level ``benchmarks`` package
+    sys.path.insert(0, str(ROOT))
+separation = importlib.import_module("benchmarks.separation")
+
+
+def test_split_is_fixed_by_scene_and_claims_test0_test33():
+    scenes = separation.scenes()
+    assert len(scenes) == 47 and len({s.name for s in scenes}) == 47
+    halves = {s.name: s.half for s in scenes}
+    assert halves["learn0"] == "tuning" and halves["learn1"] == "reporting"
+    assert halves["test0"] == halves["test33"] == "reporting"
+    for category in separation.CATEGORIES:  # both halves see every category
+        assert {s.half for s in scenes if s.category == category} == {"tuning", "reporting"}
+
+
+def test_true_objects_are_mosd_part_labels():
+    labels = np.array([0, 1, 5, 20, 21, 30])
+    assert separation.true_objects(labels).tolist() == [-1, -1, -1, 20, 21, 30]
+
+
+def test_best_iou_missed_and_spurious():
+    truth = np.array([-1, -1, 20, 20, 20, 20, 30, 30, 30, 30])
+    # object 20 found exactly; 30 split in halves (IoU 0.5: missed); one output on the table (spurious)
+    predicted = np.array([-1, 7, 0, 0, 0, 0, 1, 1, 2, 2])
+    best, outputs, spurious = separation.score_scene(truth, predicted)
+    assert best == [1.0, 0.5] and outputs == 4 and spurious == 3
+    score = separation.SceneScore(separation.scenes()[0], best, outputs, spurious, 0.1)
+    assert score.missed == 1
+    best, outputs, spurious = separation.score_scene(truth, np.full(10, -1))
+    assert best == [0.0, 0.0] and outputs == 0 and spurious == 0
+
+
+def test_summary_rows_and_table():
+    scene = separation.scenes()[1]
+    rows = separation.summary_rows({"m": [separation.SceneScore(scene, [1.0, 0.4], 3, 1, 0.2)]})
+    overall = next(r for r in rows if r["group"] == "all")
+    assert (overall["half"], overall["objects"], overall["missed"], overall["spurious"]) == ("reporting", 2, 1, 1)
+    assert np.isclose(overall["mean_best_iou"], 0.7)
+    assert "| reporting | m · all | 1 | 2 | 0.700 | 1 | 1 (1.00) | 0.20 |" in separation.markdown(rows)
