@@ -186,12 +186,16 @@ def separate(
 
     ``split="convexity"`` tells apart objects that touch or stand on each other, after the
     object-centred LCCP (Stein et al., "Object Partitioning using Local Convexity", CVPR 2014; PCL's
-    ``LCCPSegmentation``): the support then ends at the table's own noise (4 robust sigmas), the points
-    above it are grouped into voxel patches of ``patch_spacings`` median point spacings (scale-free),
-    each with the normal of its own points, and neighbouring patches stay joined when their connection
-    is convex, or concave by less than ``concavity_deg``, and passes LCCP's sanity and smoothness
-    tests; segments lighter than ``min_cluster_size`` join their heaviest neighbour. Hand-written on
-    numpy and scipy because PCL has no maintained Python binding; benchmarks/separation.py measures it.
+    ``LCCPSegmentation``). The RANSAC band is narrowed to the table's own noise (4 robust sigmas of
+    the residuals over the squared range from the camera, as depth noise grows) and the plane re-fitted
+    at that width; only points above it and over the table's outline (convex hull) count. They are
+    grouped into voxel patches of ``patch_spacings`` median point spacings (scale-free), each with the
+    normal of its own points, and neighbouring patches stay joined when their connection is convex,
+    or concave by less than ``concavity_deg``, and passes LCCP's sanity and smoothness tests;
+    segments lighter than ``min_cluster_size`` join their heaviest neighbour. Pieces of the table band
+    cut off from the table by a patch edge (the inner bottom of a pot) go to the nearest object.
+    Hand-written on numpy and scipy because PCL has no maintained Python binding;
+    ``python -m benchmarks.separation`` measures it on real Kinect tabletops.
 
     Examples
     --------
@@ -242,7 +246,8 @@ def separate(
     if split == "convexity":
         rest = rest[_over_table(points, on_plane, rest, plane)]
     if split == "convexity":
-        labels = _convex_objects(points[rest], cloud.viewpoint, plane, patch_spacings, concavity_deg,
+        patch_edge = patch_spacings * max(median_spacing(points[rest]), 1e-12)
+        labels = _convex_objects(points[rest], cloud.viewpoint, plane, patch_edge, concavity_deg,
                                  cluster_tolerance, min_cluster_size)
     else:
         labels = euclidean_clusters(points[rest], cluster_tolerance)
@@ -269,6 +274,8 @@ def separate(
     rank[kept] = np.arange(len(kept), dtype=np.int32)
     index[rest] = rank[labels]
     regained = _reattach(points, signed, on_plane, index, plane, cluster_tolerance, plane_distance)
+    if split == "convexity":
+        regained += _reattach_islands(points, on_plane, index, patch_edge)
     on_plane &= index < 0
     report["regained_from_plane"] = regained
     report["sizes"] = np.bincount(index[index >= 0], minlength=len(kept)).tolist()
@@ -325,14 +332,44 @@ def _over_table(points: np.ndarray, on_plane: np.ndarray, candidates: np.ndarray
     return hull.find_simplex(flat(candidates)) >= 0
 
 
-def _convex_objects(points: np.ndarray, viewpoint: np.ndarray | None, plane: np.ndarray, spacings: float,
+def _convex_objects(points: np.ndarray, viewpoint: np.ndarray | None, plane: np.ndarray, voxel: float,
                     concavity_deg: float, tolerance: float, min_points: int) -> np.ndarray:
-    """(n,) object labels of the (n, 3) off-plane points: convexity segments within Euclidean clusters."""
-    voxel = spacings * max(median_spacing(points), 1e-12)
+    """(n,) object labels of the (n, 3) off-plane points: convexity segments (patches of edge ``voxel``)
+    within Euclidean clusters."""
     segments = convexity_segments(points, voxel=voxel, viewpoint=viewpoint, up=plane[:3],
                                   concavity_deg=concavity_deg, min_segment_points=min_points)
     clusters = euclidean_clusters(points, tolerance)
     return row_ids(np.c_[clusters, segments])
+
+
+def _reattach_islands(points: np.ndarray, on_plane: np.ndarray, index: np.ndarray, gap: float) -> int:
+    """Give table-band points cut off from the table by more than ``gap`` (an island: the inner bottom
+    of a pot, walled off by the pot) to the object nearest to the island, when one lies within two
+    gaps. The table is the band's largest piece. ``index`` (n,) is updated in place; returns how many
+    points were given back."""
+    band = np.flatnonzero(on_plane & (index < 0))
+    owners = np.flatnonzero(index >= 0)
+    if len(band) < 2 or not len(owners):
+        return 0
+    parts = euclidean_clusters(points[band], gap, cells_per_tolerance=2)
+    sizes = np.bincount(parts)
+    island = parts != np.argmax(sizes)
+    if not island.any():
+        return 0
+    distance, nearest = cKDTree(points[owners]).query(points[band[island]], distance_upper_bound=2.0 * gap)
+    count = int(parts.max()) + 1
+    # an island goes to the object nearest to its closest point, if any is near
+    reached = np.isfinite(distance)
+    if not reached.any():
+        return 0
+    island_of = parts[island]
+    order = np.lexsort((distance, island_of))
+    first = order[np.r_[True, island_of[order][1:] != island_of[order][:-1]]]
+    owner_of = np.full(count, -1)
+    owner_of[island_of[first]] = np.where(reached[first], index[owners[np.minimum(nearest[first], len(owners) - 1)]], -1)
+    given = owner_of[island_of]
+    index[band[island][given >= 0]] = given[given >= 0]
+    return int((given >= 0).sum())
 
 
 def _reattach(points: np.ndarray, signed: np.ndarray, on_plane: np.ndarray, index: np.ndarray,

@@ -109,3 +109,26 @@ def test_row_ids_number_rows_as_unique_over_rows_does():
     assert np.array_equal(row_ids(rows), np.unique(rows, axis=0, return_inverse=True)[1].reshape(-1))
     huge = np.array([[2**40, 0, 2**30], [0, 2**40, 1], [2**40, 0, 2**30]])  # the key would overflow
     assert row_ids(huge).tolist() == [1, 0, 1]
+
+
+def test_the_inner_bottom_of_a_pot_at_table_height_goes_with_the_pot():
+    spacing, radius = 0.01, 0.3
+    u, v = np.meshgrid(np.arange(-1, 1, spacing), np.arange(-1, 1, spacing))
+    flat = np.c_[u.ravel(), v.ravel()]
+    distance = np.linalg.norm(flat, axis=1)
+    table = np.c_[flat[distance > radius + 0.08], np.zeros((distance > radius + 0.08).sum())]
+    bottom = np.c_[flat[distance < radius - 0.08], np.full((distance < radius - 0.08).sum(), 0.004)]
+    angle, height = np.meshgrid(np.arange(0, 2 * np.pi, spacing / radius), np.arange(0, 0.3, spacing))
+    wall = np.c_[radius * np.cos(angle.ravel()), radius * np.sin(angle.ravel()), height.ravel()]
+    noise = np.random.default_rng(3).normal(0, 0.001, (len(table) + len(bottom) + len(wall), 3))
+    cloud = Cloud(np.r_[table, bottom, wall] + noise, viewpoint=(0.0, -1.5, 2.0))
+    layers = separate(cloud.with_attrs(part=np.r_[np.zeros(len(table)), np.ones(len(bottom)), np.full(len(wall), 2)]
+                                       .astype(np.int32)), split="convexity", min_cluster_size=200)
+    objects = [layer for layer in layers if layer.role == "object"]
+    in_objects = np.concatenate([layer.attrs["part"] for layer in objects])
+    assert np.count_nonzero(in_objects == 1) > 0.9 * len(bottom)  # regained, not left in the support
+    support = next(layer for layer in layers if layer.role == "support")
+    assert np.count_nonzero(support.attrs["part"] == 0) > 0.95 * len(table)
+    # a concave crease parts the inner bottom from the wall (mOSD labels it a part of its own): one object
+    inner = max(objects, key=lambda layer: np.count_nonzero(layer.attrs["part"] == 1))
+    assert np.count_nonzero(inner.attrs["part"] == 1) > 0.9 * len(bottom)
