@@ -97,11 +97,13 @@ def fit_plane_open3d(points: np.ndarray, distance: float, iterations: int, seed:
     model = np.asarray(cloud.segment_plane(distance, 3, iterations)[0], dtype=np.float64)
     if not np.isfinite(model).all() or np.linalg.norm(model[:3]) == 0:
         return np.zeros(4), np.zeros(len(points), dtype=bool)
-    return _refined(points, model / np.linalg.norm(model[:3]), distance)
+    return _refined(points, model / np.linalg.norm(model[:3]), distance, exact=False)
 
 
-def _refined(points: np.ndarray, model: np.ndarray, distance: float) -> tuple[np.ndarray, np.ndarray]:
-    """The plane ``model`` refit to its inliers' core, its inlier mask, and a canonical sign."""
+def _refined(points: np.ndarray, model: np.ndarray, distance: float,
+             exact: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """The plane ``model`` refit to its inliers' core, its inlier mask, and a canonical sign; the
+    normal from the core's SVD (``exact``) or, several times faster, its 3 x 3 covariance."""
     for _ in range(3):
         residual = np.abs(points @ model[:3] + model[3])
         inliers = residual <= distance
@@ -114,7 +116,11 @@ def _refined(points: np.ndarray, model: np.ndarray, distance: float) -> tuple[np
         if len(core) < 3:
             break
         centroid = core.mean(axis=0)
-        normal = np.linalg.svd(core - centroid, full_matrices=False)[2][2]
+        if exact:
+            normal = np.linalg.svd(core - centroid, full_matrices=False)[2][2]
+        else:
+            centred = core - centroid
+            normal = np.linalg.eigh(centred.T @ centred)[1][:, 0]
         model = np.append(normal, -normal @ centroid)
     inliers = np.abs(points @ model[:3] + model[3]) <= distance
     if model[np.argmax(np.abs(model[:3]))] < 0:  # a canonical sign; callers orient the plane
@@ -281,8 +287,11 @@ def separate(
     report["sizes"] = np.bincount(index[index >= 0], minlength=len(kept)).tolist()
     tagged = cloud.with_attrs(object=index)
     meta = _clean_meta(cloud, support_plane=plane.tolist())
-    layers = [tagged.select(index == i).replace(name=f"object-{i:02d}", role="object", meta=meta)
-              for i in range(len(kept))]
+    # each object's point indices in input order, from one stable sort (not one mask per object)
+    grouped = np.argsort(index, kind="stable")
+    members = np.split(grouped, np.cumsum(np.bincount(index + 1, minlength=len(kept) + 1)))[1:len(kept) + 1]
+    layers = [tagged.select(ids).replace(name=f"object-{i:02d}", role="object", meta=meta)
+              for i, ids in enumerate(members)]
     layers.append(tagged.select(on_plane).replace(name="support", role="support", meta=meta))
     unassigned = (index < 0) & ~on_plane
     if unassigned.any():
