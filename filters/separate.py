@@ -1,13 +1,15 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """Separate: split a scene into its support plane and the objects standing on it (PCL, Rusu)."""
 
-from typing import Annotated
+import logging
+from typing import Annotated, Literal
 
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from symfilter.filters._segment import convexity_segments, median_spacing, row_ids
 from symfilter.filters._surface import perpendicular_basis
 from symfilter.plugin import Cloud, Length, Param, register, rel
 
@@ -27,9 +29,7 @@ def euclidean_clusters(points: np.ndarray, tolerance: float, cells_per_tolerance
         return np.empty(0, dtype=np.int64)
     if tolerance <= 0:
         return np.arange(len(points))
-    cells = np.floor((points - points.min(axis=0)) / (tolerance / cells_per_tolerance)).astype(np.int64)
-    _, cell = np.unique(cells, axis=0, return_inverse=True)
-    cell = cell.reshape(-1)
+    cell = row_ids(np.floor((points - points.min(axis=0)) / (tolerance / cells_per_tolerance)).astype(np.int64))
     counts = np.bincount(cell)
     centroids = np.zeros((len(counts), 3))
     np.add.at(centroids, cell, points)
@@ -56,8 +56,8 @@ def fit_plane(points: np.ndarray, distance: float, iterations: int, seed: int,
               max_scored: int = 20000) -> tuple[np.ndarray, np.ndarray]:
     """RANSAC plane ``[a, b, c, d]`` (unit normal, ``n·x + d = 0``) and the inlier mask.
 
-    Seeded numpy RANSAC (Fischler & Bolles, CACM 24(6), 1981): open3d's ``segment_plane`` gives
-    different planes from run to run even after ``o3d.utility.random.seed``. All hypotheses are
+    Seeded numpy RANSAC (Fischler & Bolles, CACM 24(6), 1981), kept for ``split="distance"`` so that
+    its planes stay as recorded (:func:`fit_plane_open3d` is the faster one). All hypotheses are
     drawn at once, scored on a seeded sample of at most ``max_scored`` points, and the best is
     refined by least squares on its inliers (as PCL's ``optimizeModelCoefficients``), robustly.
     """
@@ -79,7 +79,31 @@ def fit_plane(points: np.ndarray, distance: float, iterations: int, seed: int,
         counts[start:stop] = np.count_nonzero(
             np.abs(scored @ normals[start:stop].T + offsets[start:stop]) <= distance, axis=0)
     best = int(np.argmax(counts))
-    model = np.append(normals[best], offsets[best])
+    return _refined(points, np.append(normals[best], offsets[best]), distance)
+
+
+def fit_plane_open3d(points: np.ndarray, distance: float, iterations: int, seed: int,
+                     max_sampled: int = 20000) -> tuple[np.ndarray, np.ndarray]:
+    """As :func:`fit_plane`, with open3d's ``segment_plane`` on an evenly strided sample of at most
+    ``max_sampled`` points (C++, about 10x faster here); repeatable under ``o3d.utility.random.seed``
+    (checked in MESHLAB-FACTS.md), then refined on all points in the same way."""
+    import open3d as o3d
+
+    sample = points[:: max(1, -(-len(points) // max_sampled))]
+    if len(sample) < 3:
+        return np.zeros(4), np.zeros(len(points), dtype=bool)
+    o3d.utility.random.seed(seed)
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(sample))
+    model = np.asarray(cloud.segment_plane(distance, 3, iterations)[0], dtype=np.float64)
+    if not np.isfinite(model).all() or np.linalg.norm(model[:3]) == 0:
+        return np.zeros(4), np.zeros(len(points), dtype=bool)
+    return _refined(points, model / np.linalg.norm(model[:3]), distance, exact=False)
+
+
+def _refined(points: np.ndarray, model: np.ndarray, distance: float,
+             exact: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """The plane ``model`` refit to its inliers' core, its inlier mask, and a canonical sign; the
+    normal from the core's SVD (``exact``) or, several times faster, its 3 x 3 covariance."""
     for _ in range(3):
         residual = np.abs(points @ model[:3] + model[3])
         inliers = residual <= distance
@@ -92,12 +116,25 @@ def fit_plane(points: np.ndarray, distance: float, iterations: int, seed: int,
         if len(core) < 3:
             break
         centroid = core.mean(axis=0)
-        normal = np.linalg.svd(core - centroid, full_matrices=False)[2][2]
+        if exact:
+            normal = np.linalg.svd(core - centroid, full_matrices=False)[2][2]
+        else:
+            centred = core - centroid
+            normal = np.linalg.eigh(centred.T @ centred)[1][:, 0]
         model = np.append(normal, -normal @ centroid)
     inliers = np.abs(points @ model[:3] + model[3]) <= distance
     if model[np.argmax(np.abs(model[:3]))] < 0:  # a canonical sign; callers orient the plane
         model = -model
     return model, inliers
+
+
+_LOG = logging.getLogger(__name__)
+
+
+def _left_whole(cloud: Cloud, report: dict, warning: str) -> Cloud:
+    """The scene unchanged, with ``warning`` in its report and on one log line (stderr by default)."""
+    _LOG.warning("separate: %s: %s", cloud.name, warning)
+    return cloud.with_meta(report={**report, "warnings": [warning]})
 
 
 def _clean_meta(cloud: Cloud, **meta) -> dict:
@@ -120,6 +157,14 @@ def separate(
     iterations: Annotated[int, Param("RANSAC iterations for the support plane.", range=(1, 10**7))] = 1000,
     seed: Annotated[int, Param("Random seed of the RANSAC; the same seed gives the same plane.",
                                range=(0, 2**31 - 1))] = 0,
+    split: Annotated[Literal["distance", "convexity"],
+                     Param("How objects are told apart: 'distance' joins points closer than cluster_tolerance; "
+                           "'convexity' also cuts concave creases between touching or stacked objects (LCCP).")
+                     ] = "distance",
+    patch_spacings: Annotated[float, Param("Edge of the voxel patches of split='convexity', in median point "
+                                           "spacings of the scan.", range=(1.0, 100.0))] = 6.0,
+    concavity_deg: Annotated[float, Param("Largest concave bend, in degrees, that split='convexity' still "
+                                          "treats as one surface.", range=(0.0, 180.0))] = 10.0,
 ) -> list[Cloud]:
     """Split a scene into the support plane and one layer per object standing on it.
 
@@ -145,6 +190,19 @@ def separate(
     ``[min_cluster_size, max_cluster_size]`` and clusters whose median lies below the plane are
     dropped (named in the report), as in PCL's tabletop pipeline.
 
+    ``split="convexity"`` tells apart objects that touch or stand on each other, after the
+    object-centred LCCP (Stein et al., "Object Partitioning using Local Convexity", CVPR 2014; PCL's
+    ``LCCPSegmentation``). The RANSAC band is narrowed to the table's own noise (4 robust sigmas of
+    the residuals over the squared range from the camera, as depth noise grows) and the plane re-fitted
+    at that width; only points above it and over the table's outline (convex hull) count. They are
+    grouped into voxel patches of ``patch_spacings`` median point spacings (scale-free), each with the
+    normal of its own points, and neighbouring patches stay joined when their connection is convex,
+    or concave by less than ``concavity_deg``, and passes LCCP's sanity and smoothness tests;
+    segments lighter than ``min_cluster_size`` join their heaviest neighbour. Pieces of the table band
+    cut off from the table by a patch edge (the inner bottom of a pot) go to the nearest object.
+    Hand-written on numpy and scipy because PCL has no maintained Python binding;
+    ``python -m benchmarks.separation`` measures it on real Kinect tabletops.
+
     Examples
     --------
     >>> import numpy as np
@@ -161,14 +219,14 @@ def separate(
     diagonal = cloud.bbox_diagonal
     problem = is_degenerate(points, 1e-12 * max(diagonal, 1.0))
     if problem is not None:
-        return cloud.with_meta(report={"points": len(cloud), "warnings": [f"{problem}; nothing separated"]})
-    plane, on_plane = fit_plane(points, plane_distance, iterations, seed)
+        return _left_whole(cloud, {"points": len(cloud)}, f"{problem}; nothing separated")
+    ransac = fit_plane_open3d if split == "convexity" else fit_plane
+    plane, on_plane = ransac(points, plane_distance, iterations, seed)
     inliers = int(on_plane.sum())
     if inliers < max(3, min_plane_fraction * len(cloud)):
         warning = (f"the best plane holds {inliers} of {len(cloud)} points (< {min_plane_fraction:g}): "
                    "no support plane, the scene is left whole")
-        return cloud.with_meta(report={"points": len(cloud), "plane": plane.tolist(), "plane_inliers": inliers,
-                                       "warnings": [warning]})
+        return _left_whole(cloud, {"points": len(cloud), "plane": plane.tolist(), "plane_inliers": inliers}, warning)
     signed = points @ plane[:3] + plane[3]
     if cloud.viewpoint is not None:
         flip = cloud.viewpoint @ plane[:3] + plane[3] < 0
@@ -179,8 +237,26 @@ def separate(
         plane, signed = -plane, -signed
     plane = plane + 0.0  # no -0.0 in the JSON
 
+    if split == "convexity":
+        # the table's own noise (4 robust sigmas of its inliers), not the RANSAC band, bounds the support:
+        # the inner bottom of a pot stands a few millimetres above the table
+        # depth noise grows with the squared range (Khoshelham & Elberink, Sensors 12(2), 2012): the band
+        # is 4 robust sigmas of range-normalised residuals, shrunk while the table holds most of it
+        if cloud.viewpoint is not None:
+            ranges = np.linalg.norm(points - cloud.viewpoint, axis=1)
+            growth = (ranges / np.median(ranges[on_plane])) ** 2
+        else:
+            growth = np.ones(len(points))
+        plane, signed, on_plane = _fit_table(points, plane, on_plane, growth, plane_distance, iterations, seed)
     rest = np.flatnonzero(~on_plane)
-    labels = euclidean_clusters(points[rest], cluster_tolerance)
+    if split == "convexity":
+        rest = rest[_over_table(points, on_plane, rest, plane)]
+    if split == "convexity":
+        patch_edge = patch_spacings * max(median_spacing(points[rest]), 1e-12)
+        labels = _convex_objects(points[rest], cloud.viewpoint, plane, patch_edge, concavity_deg,
+                                 cluster_tolerance, min_cluster_size)
+    else:
+        labels = euclidean_clusters(points[rest], cluster_tolerance)
     count = int(labels.max()) + 1 if len(labels) else 0
     sizes = np.bincount(labels, minlength=count)
     sums = np.zeros((count, 3))
@@ -197,27 +273,112 @@ def separate(
     report = {"points": len(cloud), "plane": plane.tolist(), "plane_inliers": inliers,
               "clusters": len(kept), "sizes": [int(sizes[k]) for k in kept], "dropped": dropped}
     if not kept:
-        report["warnings"] = ["no object stands on the support plane; nothing separated"]
-        return cloud.with_meta(report=report)
+        return _left_whole(cloud, report, "no object stands on the support plane; nothing separated")
 
     index = np.full(len(cloud), -1, dtype=np.int32)
     rank = np.full(count, -1, dtype=np.int32)
     rank[kept] = np.arange(len(kept), dtype=np.int32)
     index[rest] = rank[labels]
     regained = _reattach(points, signed, on_plane, index, plane, cluster_tolerance, plane_distance)
+    if split == "convexity":
+        regained += _reattach_islands(points, on_plane, index, patch_edge)
     on_plane &= index < 0
     report["regained_from_plane"] = regained
     report["sizes"] = np.bincount(index[index >= 0], minlength=len(kept)).tolist()
     tagged = cloud.with_attrs(object=index)
     meta = _clean_meta(cloud, support_plane=plane.tolist())
-    layers = [tagged.select(index == i).replace(name=f"object-{i:02d}", role="object", meta=meta)
-              for i in range(len(kept))]
+    # each object's point indices in input order, from one stable sort (not one mask per object)
+    grouped = np.argsort(index, kind="stable")
+    members = np.split(grouped, np.cumsum(np.bincount(index + 1, minlength=len(kept) + 1)))[1:len(kept) + 1]
+    layers = [tagged.select(ids).replace(name=f"object-{i:02d}", role="object", meta=meta)
+              for i, ids in enumerate(members)]
     layers.append(tagged.select(on_plane).replace(name="support", role="support", meta=meta))
     unassigned = (index < 0) & ~on_plane
     if unassigned.any():
         layers.append(tagged.select(unassigned).replace(name="unassigned", role="aux", meta=meta))
     layers[0] = layers[0].with_meta(report=report)
     return layers
+
+
+def _fit_table(points: np.ndarray, plane: np.ndarray, on_plane: np.ndarray, growth: np.ndarray,
+               distance: float, iterations: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Narrow the RANSAC band (``distance`` wide, ``on_plane`` (n,) bool) to the table's own noise:
+    4 robust sigmas of the residuals divided by ``growth`` (n,), shrunk while the table holds most of
+    the band, then a second RANSAC at that width among the first band's points (a wide band tilts
+    towards whatever stands on the table). Returns the plane (oriented as given), the (n,) signed
+    distances and the new (n,) support mask (below the table: within ``distance``)."""
+    band = distance
+    signed = points @ plane[:3] + plane[3]
+    inside = on_plane.copy()
+    for _ in range(4):
+        band = min(max(4.0 * 1.4826 * float(np.median(np.abs(signed[inside]) / growth[inside])),
+                       1e-3 * distance), band)
+        inside = np.abs(signed) <= band * growth
+    slab = np.flatnonzero(on_plane)
+    refined, thin = fit_plane_open3d(points[slab], band * float(np.median(growth[slab])), iterations, seed)
+    if thin.sum() >= 0.5 * len(slab):
+        refined = refined if refined[:3] @ plane[:3] >= 0 else -refined
+        plane = refined + 0.0
+        signed = points @ plane[:3] + plane[3]
+    return plane, signed, (signed <= band * growth) & (signed >= -distance)
+
+
+def _over_table(points: np.ndarray, on_plane: np.ndarray, candidates: np.ndarray, plane: np.ndarray,
+                sample: int = 4000) -> np.ndarray:
+    """(k,) bool: which ``candidates`` (indices into the (n, 3) ``points``) project inside the convex
+    hull of the table's points on the plane; what stands beyond the table's edge is no object on it."""
+    from scipy.spatial import ConvexHull, Delaunay, QhullError
+
+    first, second = perpendicular_basis(plane[:3])
+    table = np.flatnonzero(on_plane)
+    table = table[:: max(1, len(table) // sample)]
+    flat = lambda ids: np.c_[points[ids] @ first, points[ids] @ second]  # noqa: E731
+    try:
+        corners = flat(table)
+        hull = Delaunay(corners[ConvexHull(corners).vertices])
+    except QhullError:  # a degenerate table (a line): keep everything
+        return np.ones(len(candidates), dtype=bool)
+    return hull.find_simplex(flat(candidates)) >= 0
+
+
+def _convex_objects(points: np.ndarray, viewpoint: np.ndarray | None, plane: np.ndarray, voxel: float,
+                    concavity_deg: float, tolerance: float, min_points: int) -> np.ndarray:
+    """(n,) object labels of the (n, 3) off-plane points: convexity segments (patches of edge ``voxel``)
+    within Euclidean clusters."""
+    segments = convexity_segments(points, voxel=voxel, viewpoint=viewpoint, up=plane[:3],
+                                  concavity_deg=concavity_deg, min_segment_points=min_points)
+    clusters = euclidean_clusters(points, tolerance)
+    return row_ids(np.c_[clusters, segments])
+
+
+def _reattach_islands(points: np.ndarray, on_plane: np.ndarray, index: np.ndarray, gap: float) -> int:
+    """Give table-band points cut off from the table by more than ``gap`` (an island: the inner bottom
+    of a pot, walled off by the pot) to the object nearest to the island, when one lies within two
+    gaps. The table is the band's largest piece. ``index`` (n,) is updated in place; returns how many
+    points were given back."""
+    band = np.flatnonzero(on_plane & (index < 0))
+    owners = np.flatnonzero(index >= 0)
+    if len(band) < 2 or not len(owners):
+        return 0
+    parts = euclidean_clusters(points[band], gap, cells_per_tolerance=2)
+    sizes = np.bincount(parts)
+    island = parts != np.argmax(sizes)
+    if not island.any():
+        return 0
+    distance, nearest = cKDTree(points[owners]).query(points[band[island]], distance_upper_bound=2.0 * gap)
+    count = int(parts.max()) + 1
+    # an island goes to the object nearest to its closest point, if any is near
+    reached = np.isfinite(distance)
+    if not reached.any():
+        return 0
+    island_of = parts[island]
+    order = np.lexsort((distance, island_of))
+    first = order[np.r_[True, island_of[order][1:] != island_of[order][:-1]]]
+    owner_of = np.full(count, -1)
+    owner_of[island_of[first]] = np.where(reached[first], index[owners[np.minimum(nearest[first], len(owners) - 1)]], -1)
+    given = owner_of[island_of]
+    index[band[island][given >= 0]] = given[given >= 0]
+    return int((given >= 0).sum())
 
 
 def _reattach(points: np.ndarray, signed: np.ndarray, on_plane: np.ndarray, index: np.ndarray,
