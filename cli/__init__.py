@@ -79,7 +79,7 @@ def run(chain_file, inputs, out_dir, jobs, timeout, resume, reproducible, max_fi
         _fail(f"{special[0]}: not a regular file or folder ({_file_kind(special[0])}); give scans as files")
     paths = discover(inputs)
     if not paths:
-        _fail(f"no scans found in {', '.join(map(str, inputs))} (known extensions: ply pcd xyz pts obj off stl e57 ...)")
+        _fail(f"no scans found in {', '.join(map(str, inputs))} (known extensions: ply pcd xyz pts obj off stl e57 ..., and NAME-depth.png beside a camera_params.json)")
     try:
         outcomes = run_batch(chain, paths, out_dir, jobs=jobs, timeout=timeout, resume=resume,
                              reproducible=reproducible, max_file_mb=max_file_mb, max_points=max_points)

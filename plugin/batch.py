@@ -33,8 +33,8 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from symfilter.plugin.cloud import Cloud, Document
-from symfilter.plugin.io import (DEFAULT_MAX_FILE_MB, DEFAULT_MAX_POINTS, KNOWN_EXTENSIONS, ScanError,
-                                 load_scan, ply_bytes, safe_name)
+from symfilter.plugin.io import (DEFAULT_MAX_FILE_MB, DEFAULT_MAX_POINTS, ScanError, is_scan_file, load_scan,
+                                 ply_bytes, safe_name)
 from symfilter.plugin.mlx import Chain, parse_mlx
 from symfilter.plugin.script import FilterError, run_chain
 
@@ -63,11 +63,12 @@ class BatchInterrupted(Exception):
 
 
 def discover(inputs: Iterable[str | os.PathLike]) -> list[Path]:
-    """Files among ``inputs`` (folders recursed, by known extension), sorted, without repeats."""
+    """Files among ``inputs`` (folders recursed: known extensions and RGB-D depth images), sorted,
+    without repeats."""
     found: list[Path] = []
     for item in map(Path, inputs):
         if item.is_dir():
-            found += sorted(p for p in item.rglob("*") if p.is_file() and p.suffix.lower() in KNOWN_EXTENSIONS
+            found += sorted(p for p in item.rglob("*") if p.is_file() and is_scan_file(p)
                             and not any(part.startswith(".") for part in p.relative_to(item).parts))
         else:
             found.append(item)

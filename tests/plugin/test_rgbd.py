@@ -80,3 +80,11 @@ def test_bad_frames_are_refused_in_one_line(tmp_path, change, words):
     with pytest.raises(ScanError, match=words) as error:
         load_scan(path)
     assert "\n" not in str(error.value)
+
+
+def test_a_folder_of_rgbd_frames_is_discovered_by_its_depth_images(tmp_path):
+    from symfilter.plugin.batch import discover
+
+    write_frame(tmp_path, frame_depth(), color=np.zeros((HEIGHT, WIDTH, 3), np.uint8), name="000000")
+    (tmp_path / "notes.txt").write_text("")
+    assert [p.name for p in discover([tmp_path])] == ["000000-depth.png"]  # not its colour image
