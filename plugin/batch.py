@@ -178,6 +178,7 @@ class ScanOutcome:
     seconds: float = 0.0
     skipped: bool = False  # --resume found its complete outputs
     attempts: int = 1      # 2 when its first worker was killed from outside
+    notices: tuple[str, ...] = ()  # one line each from a filter that left the scan as it was (no table, ...)
 
 
 class OutputError(OSError):
@@ -233,7 +234,9 @@ def build_outputs(path: Path, stem: str, chain: Chain, *, chain_hash: str | None
         return failed(f"cannot read: {error.strerror or error}")
     except Exception as error:  # a bug must not stop the batch; name it plainly
         return failed(f"internal error: {type(error).__name__}: {error}")
-    return ScanOutcome(str(path), stem, True, "ok", len(cloud), len(result), time.perf_counter() - start), payload
+    notices = tuple(item["notice"] for entry in entries for item in entry.get("explain", []) if item.get("notice"))
+    return ScanOutcome(str(path), stem, True, "ok", len(cloud), len(result), time.perf_counter() - start,
+                       notices=notices), payload
 
 
 def stage_outputs(payload: dict[str, bytes], stage_dir: Path) -> None:
@@ -735,6 +738,8 @@ class _Progress:
         else:
             text = f"{outcome.path}: error: {outcome.message}"
         self._emit(f"{self.bar()} {text}" if self.tty else text, True)
+        for notice in outcome.notices:
+            self._emit(notice, True)
 
 
 def summary_table(outcomes: list[ScanOutcome]) -> str:
