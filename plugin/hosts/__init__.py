@@ -1,0 +1,2 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""Host applications that run our filters from C++ (MeshLab): the one Python entry point they call."""

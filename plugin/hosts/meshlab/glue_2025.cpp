@@ -1,0 +1,62 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
+#include "glue_2025.h"
+#include "symfilter_common.h"
+
+#include <cstring>
+
+using namespace symfilter;
+
+SymfilterPlugin::SymfilterPlugin()
+{
+    for (int i = 0; i < filterCount(); ++i) typeList.push_back(i);
+    for (ActionIDType id : types()) actionList.push_back(new QAction(filterName(id), this));
+}
+
+QString SymfilterPlugin::pluginName() const { return "FilterSymfilter"; }
+QString SymfilterPlugin::vendor() const { return "symfilter"; }
+QString SymfilterPlugin::filterName(ActionIDType f) const { return filters()[f].label; }
+QString SymfilterPlugin::pythonFilterName(ActionIDType f) const { return filters()[f].python_name; }
+QString SymfilterPlugin::filterInfo(ActionIDType f) const { return filters()[f].info; }
+
+FilterPlugin::FilterClass SymfilterPlugin::getClass(const QAction* a) const
+{
+    return FilterClass(filters()[ID(a)].meshlab_class);
+}
+
+RichParameterList SymfilterPlugin::initParameterList(const QAction* a, const MeshModel&)
+{
+    RichParameterList list;
+    const SfFilter& f = filters()[ID(a)];
+    for (int i = 0; i < f.param_count; ++i) {
+        const SfParam& p = f.params[i];
+        QString name = p.name, text = p.default_text, doc = p.doc;
+        QString label = *p.unit ? QString("%1 [%2]").arg(name, p.unit) : name;
+        if (!std::strcmp(p.type, "bool")) list.addParam(RichBool(name, text == "true", label, doc));
+        else if (!std::strcmp(p.type, "int")) list.addParam(RichInt(name, text.toInt(), label, doc));
+        else if (!std::strcmp(p.type, "float") && p.has_range)
+            list.addParam(RichDynamicFloat(name, text.toDouble(), p.min, p.max, label, doc));
+        else if (!std::strcmp(p.type, "float")) list.addParam(RichFloat(name, text.toDouble(), label, doc));
+        else if (!std::strcmp(p.type, "choice")) list.addParam(RichEnum(name, choices(p).indexOf(text), choices(p), label, doc));
+        else list.addParam(RichString(name, text, label, doc + " (a length: model units, or e.g. 2% of the bbox diagonal)"));
+    }
+    return list;
+}
+
+std::map<std::string, QVariant> SymfilterPlugin::applyFilter(const QAction* a, const RichParameterList& par,
+                                                             MeshDocument& md, unsigned int& postConditionMask,
+                                                             vcg::CallBackPos*)
+{
+    const SfFilter& f = filters()[ID(a)];
+    QMap<QString, QString> args;
+    for (int i = 0; i < f.param_count; ++i)
+        if (par.hasParameter(f.params[i].name))
+            args[f.params[i].name] = paramText(f.params[i], par.getParameterByName(f.params[i].name).value());
+    Outcome out = run(f, args, md);
+    for (const QString& line : out.log) log("%s", qUtf8Printable(line));
+    if (!out.ok) {
+        log(GLLogStream::WARNING, "%s", qUtf8Printable(out.error));
+        throw MLException(out.error);
+    }
+    postConditionMask = MeshModel::MM_NONE;
+    return {};
+}
