@@ -79,6 +79,9 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     for entry in listing["report"]:
         for explained in entry.get("explain", []):
+            if "accepted" in explained:  # in full: a meshlabserver log shows what was accepted
+                print(f"symfilter {entry['filter']}: {explained.get('layer')}: accepted planes "
+                      f"{json.dumps(explained['accepted'])}")
             print(f"symfilter {entry['filter']}: {one_line(json.dumps(explained))[:400]}")
     print(f"symfilter {listing['filter']}: " + ", ".join(f"{l['name']} ({l['role']}, {l['points']} points)"
                                                         for l in listing["layers"]))

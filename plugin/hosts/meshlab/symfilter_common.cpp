@@ -37,6 +37,7 @@ namespace {
 
 typedef CMeshO::ScalarType Real;
 const char* META_ATTRIBUTE = "symfilter_meta";
+const char* NAME_ATTRIBUTE = "symfilter_layer";  // our layer name (MeshLab's label gets "(1)" suffixes)
 const char* VIEWPOINT_COMMENT = "symfilter viewpoint";
 
 // The shortest decimal text that reads back as the same Real (MeshLab 2020.09 holds float32:
@@ -232,15 +233,15 @@ bool readPly(const QString& path, MeshModel& mm, QString& error) {
     return true;
 }
 
-QString metaOf(MeshModel& mm) {
-    auto h = vcg::tri::Allocator<CMeshO>::FindPerMeshAttribute<std::string>(mm.cm, META_ATTRIBUTE);
-    if (!vcg::tri::Allocator<CMeshO>::IsValidHandle(mm.cm, h)) return "{}";
+QString meshText(MeshModel& mm, const char* attribute, const QString& otherwise) {
+    auto h = vcg::tri::Allocator<CMeshO>::FindPerMeshAttribute<std::string>(mm.cm, attribute);
+    if (!vcg::tri::Allocator<CMeshO>::IsValidHandle(mm.cm, h)) return otherwise;
     return QString::fromStdString(h());
 }
 
-void setMeta(MeshModel& mm, const QByteArray& json) {
-    auto h = vcg::tri::Allocator<CMeshO>::GetPerMeshAttribute<std::string>(mm.cm, META_ATTRIBUTE);
-    h() = json.toStdString();
+void setMeshText(MeshModel& mm, const char* attribute, const QByteArray& text) {
+    auto h = vcg::tri::Allocator<CMeshO>::GetPerMeshAttribute<std::string>(mm.cm, attribute);
+    h() = text.toStdString();
 }
 
 }  // namespace
@@ -283,8 +284,8 @@ Outcome run(const SfFilter& f, const QMap<QString, QString>& args, MeshDocument&
     for (auto it = args.begin(); it != args.end(); ++it) params[it.key()] = it.value();
     QJsonObject req;
     req["params"] = params;
-    req["layer"] = source->label();
-    req["meta"] = QJsonDocument::fromJson(metaOf(*source).toUtf8()).object();
+    req["layer"] = meshText(*source, NAME_ATTRIBUTE, source->label());
+    req["meta"] = QJsonDocument::fromJson(meshText(*source, META_ATTRIBUTE, "{}").toUtf8()).object();
     QFile reqFile(request);
     if (!reqFile.open(QIODevice::WriteOnly) || reqFile.write(QJsonDocument(req).toJson()) < 0) {
         out.error = "cannot write " + request;
@@ -320,7 +321,8 @@ Outcome run(const SfFilter& f, const QMap<QString, QString>& args, MeshDocument&
         QJsonObject layer = item.toObject();
         MeshModel* mm = md.addNewMesh("", layer["name"].toString(), false);
         if (!readPly(QDir(output).filePath(layer["file"].toString()), *mm, out.error)) return out;
-        setMeta(*mm, QJsonDocument(layer["meta"].toObject()).toJson(QJsonDocument::Compact));
+        setMeshText(*mm, META_ATTRIBUTE, QJsonDocument(layer["meta"].toObject()).toJson(QJsonDocument::Compact));
+        setMeshText(*mm, NAME_ATTRIBUTE, layer["name"].toString().toUtf8());
 #ifdef SYMFILTER_MESHLAB_2020
         if (layer["role"].toString() == "aux") mm->visible = false;
 #else
