@@ -3,12 +3,20 @@
 # with the exact versions CI uses (requirements-lock.txt), and symfilter itself (editable).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-# --tests: also what only the tests need (Debian's Chromium: the HTML report is opened in a real browser)
+# --tests: also what only the tests need (Debian's Chromium: the HTML report is opened in a real browser;
+# a C++ tool chain, Qt 5 headers and MeshLab for the MeshLab plugin)
 WANT_TESTS=0; [ "${1:-}" = "--tests" ] && WANT_TESTS=1
 SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
 MISSING=""
 ldconfig -p 2>/dev/null | grep -q "libusb-1.0.so.0" || MISSING="libusb-1.0-0"  # open3d 0.20 needs it
 if [ "$WANT_TESTS" = 1 ] && ! command -v chromium >/dev/null 2>&1; then MISSING="$MISSING chromium"; fi
+# --tests: tests/meshlab_plugin builds the MeshLab plugin (tools/meshlab-plugin.sh) and runs Debian's
+# MeshLab 2020.09 (meshlabserver under Xvfb)
+if [ "$WANT_TESTS" = 1 ]; then
+  for package in cmake g++ qtbase5-dev libqt5opengl5-dev libglew-dev libeigen3-dev meshlab xvfb xauth; do
+    dpkg -s "$package" >/dev/null 2>&1 || MISSING="$MISSING $package"
+  done
+fi
 if [ -n "$MISSING" ]; then
   echo "setup: installing$( [ -n "$MISSING" ] && echo " $MISSING") from Debian" >&2
   # shellcheck disable=SC2086
