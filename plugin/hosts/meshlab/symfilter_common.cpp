@@ -202,7 +202,10 @@ bool readPly(const QString& path, MeshModel& mm, QString& error) {
         vi->P() = vcg::Point3<Real>(value("x"), value("y"), value("z"));
         if (normals) vi->N() = vcg::Point3<Real>(value("nx"), value("ny"), value("nz"));
         if (colors) vi->C() = vcg::Color4b(value("red"), value("green"), value("blue"), 255);
-        for (size_t k = 0; k < extra.size(); ++k) handles[k][*vi] = readAs(extra[k]->type, row + extra[k]->offset);
+        for (size_t k = 0; k < extra.size(); ++k) {
+            handles[k][*vi] = readAs(extra[k]->type, row + extra[k]->offset);
+            if (extra[k]->name == "synthesized") vi->Q() = handles[k][*vi];
+        }
     }
     if (faces > 0) {
         const char* p = data + vertices * stride;
@@ -220,6 +223,8 @@ bool readPly(const QString& path, MeshModel& mm, QString& error) {
     int mask = MeshModel::MM_VERTCOORD;
     if (normals) mask |= MeshModel::MM_VERTNORMAL;
     if (colors) mask |= MeshModel::MM_VERTCOLOR;
+    // synthesized points as vertex quality 1: Filters > Color > Colorize by vertex quality shows them
+    if (has("synthesized")) mask |= MeshModel::MM_VERTQUALITY;
     mm.updateDataMask(mask);
     if (haveViewpoint) {
         // a minimal valid camera: MeshLab keeps a layer's shot, so the viewpoint travels with it
