@@ -43,7 +43,7 @@ def plugin_2020() -> Path:
 
 def in_pymeshlab(plugin: Path, code: str) -> dict:
     """Run ``code`` in a fresh Python with the plugin loaded into ``ms`` (a MeshSet); it sets
-    ``out`` (a dict), returned as JSON. A subprocess: loading the plugin changes pymeshlab's
+    ``out`` (a dict), returned as JSON with what it printed under ``"__output__"``. A subprocess: loading the plugin changes pymeshlab's
     filter list for the rest of the process, which other tests read."""
     prelude = ("import json, sys, numpy as np, pymeshlab\n"
                "from symfilter.plugin.hosts.bridge import load_meshlab_plugin\n"
@@ -53,7 +53,7 @@ def in_pymeshlab(plugin: Path, code: str) -> dict:
                           text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-3000:]
     line = next(line for line in reversed(done.stdout.splitlines()) if line.startswith("@@"))
-    return json.loads(line[2:])
+    return {**json.loads(line[2:]), "__output__": done.stdout + done.stderr}
 
 
 def layers_code() -> str:

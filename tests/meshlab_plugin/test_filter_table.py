@@ -69,7 +69,9 @@ def printed(plugin_2025) -> dict[str, str]:
             "names = [n for n in pymeshlab.filter_list() if registry.find(n) is not None "
             "and registry.find(n).python_name == n]\n"
             "out = {n: _printed(pymeshlab.print_filter_parameter_list, n) for n in names}\n")
-    return in_pymeshlab(plugin_2025, code)
+    out = in_pymeshlab(plugin_2025, code)
+    out.pop("__output__")
+    return out
 
 
 def test_plugin_declares_the_catalogue(printed):

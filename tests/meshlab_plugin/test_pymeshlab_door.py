@@ -46,8 +46,7 @@ def test_apply_filter_equals_the_engine(applied, spec):
     got = applied[spec.python_name]
     assert "error" not in got, got.get("error")
     want = engine(scan_for(spec.python_name), [spec.bind()]).layers
-    assert [layer["label"] for layer in got["layers"]] == [layer.name for layer in want] or \
-        len(got["layers"]) == len(want)
+    assert [layer["label"] for layer in got["layers"]] == [layer.name for layer in want]
     for layer, expected in zip(got["layers"], want):
         assert_same_points(layer["points"], expected.points, rel=1e-9)  # MeshLab 2025.07 holds doubles
     current = [layer for layer in got["layers"] if layer["current"]]
@@ -97,6 +96,7 @@ def test_errors_become_meshlab_exceptions(plugin_2025):
             "        out[name + str(params)] = str(error)\n"
             "out['meshes'] = ms.mesh_number()\n")
     got = in_pymeshlab(plugin_2025, code)
+    got.pop("__output__")
     assert got.pop("meshes") == 1
     messages = list(got.values())
     assert "Voxelize: symfilter: voxelize: not a length: 'abc'" in messages[0]
