@@ -89,11 +89,16 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def plugin_path(api: str = "2025") -> Path:
-    """The built plugin for ``api`` ("2025": pymeshlab): ``$SYMFILTER_MESHLAB_PLUGIN`` or the build folder."""
+    """The plugin for ``api`` ("2025": pymeshlab): ``$SYMFILTER_MESHLAB_PLUGIN``, else the repository's
+    build folder (an editable install), else where ``tools/meshlab-plugin.sh install`` puts it."""
     if api == "2025" and os.environ.get(PLUGIN_ENV):
         return Path(os.environ[PLUGIN_ENV])
-    root = Path(__file__).resolve().parents[2]
-    return root / "build" / "meshlab" / f"b{api}" / "libfilter_symfilter.so"
+    built = Path(__file__).resolve().parents[2] / "build" / "meshlab" / f"b{api}" / "libfilter_symfilter.so"
+    if built.is_file() or api != "2025":
+        return built
+    data = Path(os.environ.get("XDG_DATA_HOME") or Path.home() / ".local" / "share")
+    installed = data / "symfilter" / "meshlab" / "libfilter_symfilter.so"
+    return installed if installed.is_file() else built
 
 
 _loaded: set[str] = set()
