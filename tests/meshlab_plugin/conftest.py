@@ -57,9 +57,17 @@ def in_pymeshlab(plugin: Path, code: str) -> dict:
 
 
 def layers_code() -> str:
-    """Code that puts every layer after the first into out['layers'] (label, points, visible)."""
-    return ("out['layers'] = [{'label': ms.mesh(i).label(), 'points': ms.mesh(i).vertex_matrix().tolist(),"
-            " 'current': i == ms.current_mesh_id()} for i in range(1, ms.mesh_number())]\n")
+    """Code that puts every layer after the first into out['layers']: label, points, whether it is
+    current, the ``synthesized`` attribute and the vertex quality."""
+    return ("def _synthesized(m):\n"
+            "    try:\n"
+            "        return m.vertex_custom_scalar_attribute_array('synthesized').tolist()\n"
+            "    except Exception:\n"
+            "        return None\n"
+            "out['layers'] = [{'label': ms.mesh(i).label(), 'points': ms.mesh(i).vertex_matrix().tolist(),"
+            " 'current': i == ms.current_mesh_id(), 'synthesized': _synthesized(ms.mesh(i)),"
+            " 'quality': ms.mesh(i).vertex_scalar_array().tolist() if ms.mesh(i).has_vertex_scalar() else None}"
+            " for i in range(1, ms.mesh_number())]\n")
 
 
 def engine(scan: Path, steps) -> Document:

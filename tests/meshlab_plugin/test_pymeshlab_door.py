@@ -65,6 +65,14 @@ def test_mlx_through_pymeshlab_apply_filter_script(plugin_2025, tmp_path, chain)
     current = next(layer for layer in got if layer["current"])
     result = load_scan(out / "box.ply")
     assert_same_points(current["points"], result.points, rel=1e-9)
+    # synthesized points: a per-vertex attribute, and the vertex quality MeshLab can colour by
+    synthesized = result.attrs["synthesized"]  # symfilter run writes 0 where no filter synthesized
+    if chain == "mixed-meshlab.mlx":
+        assert current["synthesized"] is None and current["quality"] is None and not synthesized.any()
+    else:
+        assert synthesized.sum() > 0
+        assert current["synthesized"] == synthesized.tolist()
+        assert current["quality"] == synthesized.tolist()
     # the accepted planes: symfilter run's mirrors layer and the plugin's are the same points
     mirrors = sorted((out / "box").glob("*-mirrors.ply"))
     plugin_mirrors = [layer for layer in got if layer["label"].endswith("-mirrors")]
