@@ -47,7 +47,12 @@ def in_pymeshlab(plugin: Path, code: str) -> dict:
     filter list for the rest of the process, which other tests read."""
     prelude = ("import json, sys, numpy as np, pymeshlab\n"
                "from symfilter.plugin.hosts.bridge import load_meshlab_plugin\n"
-               f"ms = load_meshlab_plugin(None, {str(plugin)!r})\nout = {{}}\n")
+               f"ms = load_meshlab_plugin(None, {str(plugin)!r})\nout = {{}}\n"
+               "def _synthesized(m):\n"
+               "    try:\n"
+               "        return m.vertex_custom_scalar_attribute_array('synthesized').tolist()\n"
+               "    except Exception:  # pymeshlab raises a generic error for a missing attribute\n"
+               "        return None\n")
     epilogue = "\nprint('@@' + json.dumps(out))\n"
     done = subprocess.run([sys.executable, "-c", prelude + code + epilogue], cwd=ROOT, capture_output=True,
                           text=True, timeout=900)
@@ -59,12 +64,7 @@ def in_pymeshlab(plugin: Path, code: str) -> dict:
 def layers_code() -> str:
     """Code that puts every layer after the first into out['layers']: label, points, whether it is
     current, the ``synthesized`` attribute and the vertex quality."""
-    return ("def _synthesized(m):\n"
-            "    try:\n"
-            "        return m.vertex_custom_scalar_attribute_array('synthesized').tolist()\n"
-            "    except Exception:\n"
-            "        return None\n"
-            "out['layers'] = [{'label': ms.mesh(i).label(), 'points': ms.mesh(i).vertex_matrix().tolist(),"
+    return ("out['layers'] = [{'label': ms.mesh(i).label(), 'points': ms.mesh(i).vertex_matrix().tolist(),"
             " 'current': i == ms.current_mesh_id(), 'synthesized': _synthesized(ms.mesh(i)),"
             " 'quality': ms.mesh(i).vertex_scalar_array().tolist() if ms.mesh(i).has_vertex_scalar() else None}"
             " for i in range(1, ms.mesh_number())]\n")
