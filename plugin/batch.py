@@ -154,10 +154,30 @@ def result_cloud(doc: Document) -> Cloud:
     return merged.replace(attrs=keep)
 
 
+#: Colour of the synthesized points in the project's layer files (MeshLab draws vertex colours).
+SYNTHESIZED_RGB = (0.85, 0.1, 0.1)
+
+
+def project_layers(doc: Document) -> list[Cloud]:
+    """The layers of the MeshLab project: each object layer that got synthesized points is split
+    into its observed points and ``NAME-synthesized`` (drawn red), so MeshLab shows what was added
+    at a glance and either can be hidden; the merged result PLY keeps every point's own colour."""
+    layers = []
+    for layer in doc.layers:
+        added = layer.attr("synthesized", 0, np.uint8) > 0
+        if layer.role != "object" or not added.any() or added.all() or layer.faces is not None and len(layer.faces):
+            layers.append(layer)
+            continue
+        synthesized = layer.select(added)
+        layers += [layer.select(~added), synthesized.replace(
+            name=f"{layer.name}-synthesized", colors=np.tile(SYNTHESIZED_RGB, (len(synthesized), 1)))]
+    return layers
+
+
 def project_xml(stem: str, doc: Document) -> str:
-    """A MeshLab project (.mlp) listing every layer file; aux layers start hidden."""
+    """A MeshLab project (.mlp) listing every layer file (:func:`project_layers`); aux layers start hidden."""
     lines = ["<!DOCTYPE MeshLabDocument>", "<MeshLabProject>", " <MeshGroup>"]
-    for index, layer in enumerate(doc.layers):
+    for index, layer in enumerate(project_layers(doc)):
         filename = f"{stem}/{_layer_file(index, layer.name)}"
         visible = "0" if layer.role == "aux" and not layer.name.endswith(("-corners", "-mirrors")) else "1"
         lines += [f"  <MLMesh visible=\"{visible}\" label={quoteattr(layer.name)} filename={quoteattr(filename)}>",
@@ -207,7 +227,7 @@ def build_outputs(path: Path, stem: str, chain: Chain, *, chain_hash: str | None
             doc, entries = run_chain(doc, list(chain.steps), progress=progress)
             result = result_cloud(doc)
         payload = {  # everything is serialised before anything is written
-            f"{stem}/{_layer_file(i, layer.name)}": ply_bytes(layer) for i, layer in enumerate(doc.layers)}
+            f"{stem}/{_layer_file(i, layer.name)}": ply_bytes(layer) for i, layer in enumerate(project_layers(doc))}
         report = {
             "input": str(path), "input_sha256": input_hash, "chain": chain.source,
             "chain_sha256": chain_hash or chain_sha256(chain), "points_in": len(cloud),

@@ -208,3 +208,20 @@ def test_check_upgrade_writes_the_modern_script_and_lists_each_change(tmp_path):
     assert "written, 0 change(s)" in again.output  # the modern script needs nothing more
     plain = CliRunner().invoke(main, ["check", str(old)])
     assert plain.exit_code == 0 and "warning" in plain.output and "renamed" in plain.output
+
+
+def test_the_project_shows_synthesized_points_as_a_red_layer_of_their_own(tmp_path):
+    from symfilter.plugin.batch import SYNTHESIZED_RGB
+    from symfilter.plugin.io import load_scan
+
+    root = Path(__file__).resolve().parents[2]
+    result = CliRunner().invoke(main, ["run", str(root / "samples" / "chains" / "symfilter.mlx"),
+                                       str(root / "samples" / "scans" / "box.ply"), "-o", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    listed = [line.split('label="')[1].split('"')[0] for line in (tmp_path / "box.mlp").read_text().splitlines()
+              if "<MLMesh" in line]
+    assert listed == ["box", "box-synthesized", "box-mirrors"]
+    merged = load_scan(tmp_path / "box.ply")
+    observed, added = load_scan(tmp_path / "box" / "00-box.ply"), load_scan(tmp_path / "box" / "01-box-synthesized.ply")
+    assert len(added) == int(merged.attrs["synthesized"].sum()) and len(observed) + len(added) == len(merged)
+    assert np.allclose(added.colors, SYNTHESIZED_RGB, atol=1 / 255)
