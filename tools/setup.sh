@@ -20,8 +20,8 @@ fi
 if [ -n "$MISSING" ]; then
   echo "setup: installing$( [ -n "$MISSING" ] && echo " $MISSING") from Debian" >&2
   # shellcheck disable=SC2086
-  $SUDO apt-get install -y -qq $MISSING >/dev/null 2>&1 || \
-    { $SUDO apt-get update -qq >/dev/null && $SUDO apt-get install -y -qq $MISSING >/dev/null; }
+  APT="$SUDO env DEBIAN_FRONTEND=noninteractive apt-get"  # no debconf questions on a fresh machine
+  $APT install -y -qq $MISSING >/dev/null 2>&1 || { $APT update -qq >/dev/null && $APT install -y -qq $MISSING >/dev/null; }
 fi
 PYTHON="${PYTHON:-python3}"
 if [ ! -x .venv/bin/python ]; then
