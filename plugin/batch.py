@@ -420,6 +420,10 @@ def _become_worker(log_path: str) -> None:
         signal.signal(getattr(signal, name), signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a file size limit becomes an EFBIG error, not a kill
+    try:  # a native crash ends the worker at once: no core file of a 300 MB process to write first
+        resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
+    except (ValueError, OSError):
+        pass
     try:
         import ctypes
 
@@ -579,7 +583,7 @@ def _run_in_workers(chain: Chain, todo: list[_Job], stage_root: Path, *, jobs: i
 
     def bury(worker: _Worker, reason: str | None = None) -> None:
         nonlocal start_failures, start_words
-        worker.process.join(5)
+        worker.process.join(30)  # its pipe closes before it is reaped; on a loaded machine that takes a while
         code = worker.process.exitcode
         workers.remove(worker)
         worker.stop(kill=True)
