@@ -37,7 +37,7 @@ else()
     set(EXTRA_DEFS "")
 endif()
 
-add_library(filter_symfilter MODULE symfilter_common.cpp symfilter_common.h ${GLUE} ${TABLE})
+add_library(filter_symfilter MODULE symfilter_common.cpp symfilter_common.h symfilter_params.h ${GLUE} ${TABLE})
 target_include_directories(filter_symfilter PRIVATE ${CMAKE_CURRENT_BINARY_DIR} ${MESHLAB_SOURCE}/src ${VCG}
     ${EXTRA_INCLUDES})
 target_compile_definitions(filter_symfilter PRIVATE MESHLAB_SCALAR=${SCALAR} MESHLAB_VERSION=${MESHLAB_VERSION} ${EXTRA_DEFS}

@@ -1,8 +1,7 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 #include "glue_2020.h"
 #include "symfilter_common.h"
-
-#include <cstring>
+#include "symfilter_params.h"
 
 using namespace symfilter;
 
@@ -23,19 +22,7 @@ MeshFilterInterface::FilterClass SymfilterPlugin::getClass(QAction* a)
 
 void SymfilterPlugin::initParameterSet(QAction* a, MeshModel&, RichParameterList& list)
 {
-    const SfFilter& f = filters()[ID(a)];
-    for (int i = 0; i < f.param_count; ++i) {
-        const SfParam& p = f.params[i];
-        QString name = p.name, text = p.default_text, doc = p.doc;
-        QString label = *p.unit ? QString("%1 [%2]").arg(name, p.unit) : name;
-        if (!std::strcmp(p.type, "bool")) list.addParam(RichBool(name, text == "true", label, doc));
-        else if (!std::strcmp(p.type, "int")) list.addParam(RichInt(name, text.toInt(), label, doc));
-        else if (!std::strcmp(p.type, "float") && p.has_range)
-            list.addParam(RichDynamicFloat(name, text.toFloat(), float(p.min), float(p.max), label, doc));
-        else if (!std::strcmp(p.type, "float")) list.addParam(RichFloat(name, text.toFloat(), label, doc));
-        else if (!std::strcmp(p.type, "choice")) list.addParam(RichEnum(name, choices(p).indexOf(text), choices(p), label, doc));
-        else list.addParam(RichString(name, text, label, doc + " (a length: model units, or e.g. 2% of the bbox diagonal)"));
-    }
+    addParams<float>(list, filters()[ID(a)]);
 }
 
 bool SymfilterPlugin::applyFilter(QAction* a, MeshDocument& md, const RichParameterList& par, vcg::CallBackPos*)
