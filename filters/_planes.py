@@ -22,6 +22,8 @@ VIOLATION_WEIGHT = 4.0
 #: Least angle between two kept mirror planes: two parallel mirrors compose to a translation, which
 #: no bounded object has (a finite object's mirrors all meet at its centre, at angles of 180/k deg).
 MIN_PLANE_ANGLE_DEG = 20.0
+#: Score (share of the probe) within which a plane through the middle of the observed extent is preferred.
+MIDDLE_SLACK = 0.02
 
 
 def reflect(points: np.ndarray, normals: np.ndarray, offsets: np.ndarray) -> np.ndarray:
@@ -137,11 +139,19 @@ def refine_plane(judge: Judge, probe: np.ndarray, probe_normals: np.ndarray, nor
                             shifts).score(violation_weight)
     best = np.flatnonzero(scores >= scores.max() - 1e-12)
     run = best[(best >= best[0]) & (np.cumsum(np.r_[0, np.diff(best) > 1]) == 0)]  # the first contiguous stretch
+    # where the evidence hardly tells (within MIDDLE_SLACK of the best score), the plane halves the
+    # observed extent along its normal: a box's back plane, whose top and side faces span the depth
+    along = probe @ normal
+    middle = -0.5 * (along.min() + along.max())
+    near = scores >= scores.max() - MIDDLE_SLACK
+    if near[np.argmin(np.abs(shifts - middle))] and shifts[near].min() <= middle <= shifts[near].max():
+        return normal, float(middle)
     return normal, float(shifts[run].mean())
 
 
 def search_planes(judge: Judge, surface, additions, candidates: np.ndarray, exact: int, *, max_planes: int,
-                  max_violation: float, min_support: float, min_consistency: float, min_gain: float):
+                  max_violation: float, min_support: float, min_consistency: float, min_gain: float,
+                  min_back_support: float = 1.0, back_consistency: float = 1.0):
     """Search, refine and keep mirror planes; returns (kept [(normal, d)], report entries, candidates tried)."""
     smooth, normals = surface.smooth, surface.normals
     n = len(smooth)
@@ -181,8 +191,14 @@ def search_planes(judge: Judge, surface, additions, candidates: np.ndarray, exac
         entries.append(entry)
         if evidence.violation[rank] > max_violation:
             entry["rejected_because"] = f"violation {evidence.violation[rank]:.3f} > max_violation {max_violation}"
-        elif evidence.support[rank] < min_support:
-            entry["rejected_because"] = f"support {evidence.support[rank]:.3f} < min_support {min_support}"
+        elif evidence.support[rank] < min(min_support, min_back_support):
+            entry["rejected_because"] = (f"support {evidence.support[rank]:.3f} < "
+                                         f"{'min_back_support' if min_back_support < min_support else 'min_support'} "
+                                         f"{min(min_support, min_back_support)}")
+        elif evidence.support[rank] < min_support and evidence.consistency[rank] < back_consistency:
+            entry["rejected_because"] = (f"support {evidence.support[rank]:.3f} < min_support {min_support} and "
+                                         f"consistency {evidence.consistency[rank]:.3f} < back_consistency "
+                                         f"{back_consistency}")
         elif evidence.consistency[rank] < min_consistency:
             entry["rejected_because"] = f"consistency {evidence.consistency[rank]:.3f} < min_consistency {min_consistency}"
         elif len(accepted) >= max_planes:

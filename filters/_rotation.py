@@ -17,6 +17,17 @@ AXIS_PROBE = 500
 RING_AGREEMENT = 0.7
 
 
+def normals_meeting_point(points: np.ndarray, normals: np.ndarray) -> np.ndarray | None:
+    """(3,) least-squares point closest to every normal line (a ball's centre), or None."""
+    projector = np.eye(3)[None] - normals[:, :, None] * normals[:, None, :]  # (n, 3, 3)
+    a = projector.sum(axis=0)
+    b = np.einsum("nij,nj->i", projector, points)
+    try:
+        return np.linalg.solve(a, b)
+    except np.linalg.LinAlgError:
+        return None
+
+
 def fit_rotation_axis(points: np.ndarray, normals: np.ndarray, rounds: int = 3,
                       max_residual: float = 0.25) -> tuple[np.ndarray, np.ndarray, float] | None:
     """Axis (direction (3,), point (3,)) whose circles the surface normals are perpendicular to.
@@ -133,13 +144,14 @@ def _rotate(points: np.ndarray, direction: np.ndarray, point: np.ndarray, angle:
 
 def refine_rotation_axis(points: np.ndarray, normals: np.ndarray, tree, observed_normals: np.ndarray,
                          direction: np.ndarray, point: np.ndarray, reach: float, angles_deg=(-60.0, -30.0, 30.0, 60.0),
-                         iterations: int = 4) -> tuple[np.ndarray, np.ndarray]:
+                         iterations: int = 4, fixed_direction: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Refine an axis so that the scan turned about it lands on itself (point-to-plane Gauss-Newton).
 
     Turning the observed surface by a few angles about the true axis maps it onto itself where the
     turned and the observed parts overlap; an axis off by ``e`` moves it by about ``angle * e``.
     Correspondences: nearest observed point (``tree``, ``observed_normals``) within ``reach`` whose
     normal agrees (> 0.8); ``points`` (n, 3) and ``normals`` (n, 3) are the ones turned.
+    ``fixed_direction`` moves the point only (an axis along a support plane's normal).
     """
     for _ in range(iterations):
         first, second = perpendicular_basis(direction)
@@ -177,7 +189,11 @@ def refine_rotation_axis(points: np.ndarray, normals: np.ndarray, tree, observed
         scale = 1.4826 * np.median(np.abs(r)) + 1e-12
         weight = 1.0 / np.maximum(1.0, np.abs(r) / (2.0 * scale))  # Huber
         jw = j * weight[:, None]
-        delta = -np.linalg.lstsq(jw.T @ j + 1e-9 * np.eye(4), jw.T @ r, rcond=None)[0]
+        if fixed_direction:
+            j, jw = j[:, 2:], jw[:, 2:]
+            delta = np.r_[0.0, 0.0, -np.linalg.lstsq(jw.T @ j + 1e-9 * np.eye(2), jw.T @ r, rcond=None)[0]]
+        else:
+            delta = -np.linalg.lstsq(jw.T @ j + 1e-9 * np.eye(4), jw.T @ r, rcond=None)[0]
         direction = direction + delta[0] * first + delta[1] * second
         direction /= np.linalg.norm(direction)
         point = point + delta[2] * first + delta[3] * second
@@ -190,8 +206,11 @@ def search_rotation(judge: Judge, surface, additions, *, max_axis_residual: floa
                     max_axis_violation: float, min_gain: float):
     """Try a rotation axis; returns ((direction, point) or None, report).
 
-    Axes tried: the line-complex fit, and, on a support plane, its normal (cans, cups and bowls
-    stand upright; the table fixes the direction better than normals do)."""
+    Axes tried: the line-complex fit; when the normal lines also meet in one point (a ball), two
+    axes through that point across the line of sight; on a support plane, its normal (cans, cups and
+    bowls stand upright; the table fixes the direction better than normals do). An axis that passes
+    both ring tests beats one that does not; among those, the one with the most rings kept, the
+    fewest violations and the most unseen surface swept."""
     report: dict = {"tried": True}
     axes = []
     fit = fit_rotation_axis(surface.smooth, surface.normals)
@@ -203,10 +222,28 @@ def search_rotation(judge: Judge, surface, additions, *, max_axis_residual: floa
             direction, point = refine_rotation_axis(surface.smooth[probe], surface.normals[probe], surface.tree,
                                                     surface.normals, direction, point, 3.0 * additions.spacing)
         axes.append(("fit", direction, point))
+        if residual <= max_axis_residual:
+            # a ball's normal lines all meet in one point and fix no direction: any axis through its
+            # centre is right, and one across the line of sight sweeps the most unseen surface
+            centre = normals_meeting_point(surface.smooth, surface.normals)
+            if centre is not None:
+                sight = centre - judge.view.viewpoint
+                sight /= np.linalg.norm(sight)
+                across = direction - (direction @ sight) * sight
+                if np.linalg.norm(across) < 1e-6:
+                    across = perpendicular_basis(sight)[0]
+                across /= np.linalg.norm(across)
+                axes.append(("across the view", across, centre))
+                axes.append(("across the view", np.cross(sight, across), centre))
     if judge.support_plane is not None:
         up = judge.support_plane[:3]
         centre = surface.smooth.mean(axis=0)
-        axes.append(("support normal", up, axis_point(surface.smooth, surface.normals, up, centre)))
+        point = axis_point(surface.smooth, surface.normals, up, centre)
+        # the table fixes the direction; the point, from noisy rim normals, needs the scan turned onto itself
+        probe = np.arange(0, len(surface.smooth), max(1, len(surface.smooth) // AXIS_PROBE))
+        point = refine_rotation_axis(surface.smooth[probe], surface.normals[probe], surface.tree, surface.normals,
+                                     up, point, 3.0 * additions.spacing, fixed_direction=True)[1]
+        axes.append(("support normal", up, point))
     if not axes:
         report["rejected_because"] = "degenerate axis fit"
         return None, report
@@ -223,14 +260,17 @@ def search_rotation(judge: Judge, surface, additions, *, max_axis_residual: floa
             profile, profile_normals, profile_source = profile_of(surface.smooth, surface.normals, direction, point,
                                                                   PROFILE_CELL * spacing)
             # judge the rings on a sweep at twice the spacing, then sweep the kept ones at the spacing
-            ring_ok, share_kept, bad = judge_rings(judge, profile, profile_normals, direction, point, 2.0 * spacing)
+            ring_ok, share_kept, bad, unseen = judge_rings(judge, profile, profile_normals, direction, point,
+                                                           2.0 * spacing)
             rings = len(profile)
             trial.update(rings=rings, rings_kept=int(ring_ok.sum()), kept_share=share_kept, violation=bad,
-                         merit=share_kept - 10.0 * bad)
+                         unseen=unseen, merit=share_kept - 10.0 * bad + unseen)
             if share_kept < min_rings:
                 trial["rejected_because"] = f"rings kept {share_kept:.2f} < min_rings {min_rings}"
             elif bad > max_axis_violation:
                 trial["rejected_because"] = f"violation {bad:.3f} > max_axis_violation {max_axis_violation}"
+        if "rejected_because" not in trial:
+            trial["merit"] += 100.0  # an axis that passes beats every one that does not
             trial["_sweep"] = (direction, point, profile[ring_ok], profile_normals[ring_ok], profile_source[ring_ok])
         if best is None or trial["merit"] > best["merit"]:
             best = trial
@@ -256,7 +296,8 @@ def judge_rings(judge: Judge, profile: np.ndarray, profile_normals: np.ndarray, 
                 point: np.ndarray, step: float) -> tuple[np.ndarray, float, float]:
     """Sweep a profile every ``step`` and judge it ring by ring: which rings (k,) agree with the scan
     (``RING_AGREEMENT`` of their testable points land on it with agreeing normals), the share of
-    the swept points on those rings, and their mean violation."""
+    the swept points on those rings, their mean violation, and the share of them the camera could
+    not see (what the sweep adds)."""
     swept, swept_normals, owner = sweep(profile, profile_normals, direction, point, step)
     kind, agree, violation = judge.classify(swept, swept_normals)
     rings = len(profile)
@@ -264,7 +305,9 @@ def judge_rings(judge: Judge, profile: np.ndarray, profile_normals: np.ndarray, 
         owner, weights=violation, minlength=rings)
     ring_ok = np.bincount(owner, weights=agree, minlength=rings) >= RING_AGREEMENT * np.maximum(testable, 1e-12)
     kept = ring_ok[owner]
-    return ring_ok, float(kept.mean()), float(violation[kept].mean()) if kept.any() else 1.0
+    if not kept.any():
+        return ring_ok, 0.0, 1.0, 0.0
+    return ring_ok, float(kept.mean()), float(violation[kept].mean()), float((kind[kept] == HIDDEN).mean())
 
 
 def ring_share(judge: Judge, surface, direction: np.ndarray, point: np.ndarray, spacing: float) -> float:

@@ -40,6 +40,12 @@ def symmetry_complete(
         "Refuse a mirror plane unless this share of the points it maps lands on the observed surface with "
         "an agreeing normal (a plane that sends almost everything out of sight has no evidence).",
         range=(0.0, 1.0))] = 0.4,
+    min_back_support: Annotated[float, Param(
+        "Keep a plane with less support than min_support, but at least this much, when its consistency "
+        "reaches back_consistency (a box's back plane: only its top and sides map onto the scan).",
+        range=(0.0, 1.0))] = 0.25,
+    back_consistency: Annotated[float, Param(
+        "Consistency a plane below min_support needs (see min_back_support).", range=(0.0, 1.0))] = 0.97,
     min_gain: Annotated[float, Param(
         "Keep a symmetry only if it adds at least this many new points where the camera could not see, "
         "as a share of the observed points (counted against what the symmetries kept before add).",
@@ -152,7 +158,8 @@ def symmetry_complete(
         candidates, exact = rotation_axis[0][None], 1
     accepted, report["planes"], report["candidates"] = search_planes(
         judge, surface, additions, candidates, exact, max_planes=max_planes, max_violation=max_violation,
-        min_support=min_support, min_consistency=min_consistency, min_gain=min_gain)
+        min_support=min_support, min_consistency=min_consistency, min_gain=min_gain,
+        min_back_support=min_back_support, back_consistency=back_consistency)
 
     footprint_points = 0
     if fill_bottom and support_plane is not None and (accepted or rotation_axis is not None):
