@@ -17,15 +17,23 @@ AXIS_PROBE = 500
 RING_AGREEMENT = 0.7
 
 
-def normals_meeting_point(points: np.ndarray, normals: np.ndarray) -> np.ndarray | None:
-    """(3,) least-squares point closest to every normal line (a ball's centre), or None."""
+#: Normal lines passing the centre closer than this share of the radius, in the median, make a ball
+#: (tuning half: balls and apples 0.03-0.29 with Kinect noise; cans, cups, boxes, bottles 0.48-0.68).
+BALL_SPREAD = 0.35
+
+
+def ball_centre(points: np.ndarray, normals: np.ndarray) -> np.ndarray | None:
+    """(3,) the point every normal line passes near (a ball's centre): the least-squares point
+    closest to the lines, if their median distance to it is below ``BALL_SPREAD`` of the median
+    radius; else None."""
     projector = np.eye(3)[None] - normals[:, :, None] * normals[:, None, :]  # (n, 3, 3)
-    a = projector.sum(axis=0)
-    b = np.einsum("nij,nj->i", projector, points)
     try:
-        return np.linalg.solve(a, b)
+        centre = np.linalg.solve(projector.sum(axis=0), np.einsum("nij,nj->i", projector, points))
     except np.linalg.LinAlgError:
         return None
+    offsets = centre - points
+    miss = np.linalg.norm(np.cross(offsets, normals), axis=1)
+    return centre if np.median(miss) < BALL_SPREAD * np.median(np.linalg.norm(offsets, axis=1)) else None
 
 
 def fit_rotation_axis(points: np.ndarray, normals: np.ndarray, rounds: int = 3,
@@ -202,6 +210,14 @@ def refine_rotation_axis(points: np.ndarray, normals: np.ndarray, tree, observed
     return direction, point
 
 
+def crosses_object(points: np.ndarray, direction: np.ndarray, point: np.ndarray) -> bool:
+    """Whether the axis passes within the points' bounding box (an axis's point is arbitrary along it)."""
+    low, high = points.min(axis=0), points.max(axis=0)
+    centre = 0.5 * (low + high)
+    closest = point + ((centre - point) @ direction) * direction  # the axis's point nearest the box centre
+    return bool(np.linalg.norm(closest - centre) <= 0.5 * np.linalg.norm(high - low))
+
+
 def search_rotation(judge: Judge, surface, additions, *, max_axis_residual: float, min_rings: float,
                     max_axis_violation: float, min_gain: float):
     """Try a rotation axis; returns ((direction, point) or None, report).
@@ -214,6 +230,11 @@ def search_rotation(judge: Judge, surface, additions, *, max_axis_residual: floa
     report: dict = {"tried": True}
     axes = []
     fit = fit_rotation_axis(surface.smooth, surface.normals)
+    if fit is not None and not crosses_object(surface.smooth, *fit[:2]):
+        # two families of parallel normals (a box seen at one face and its top) fit an axis far off:
+        # a body of revolution's axis runs through it, and a far one would sweep huge rings
+        report["fit_rejected_because"] = "the fitted axis misses the object"
+        fit = None
     if fit is not None:
         direction, point, residual = fit
         if residual <= max_axis_residual and ring_share(judge, surface, direction, point, additions.spacing) >= 0.5:
@@ -225,7 +246,7 @@ def search_rotation(judge: Judge, surface, additions, *, max_axis_residual: floa
         if residual <= max_axis_residual:
             # a ball's normal lines all meet in one point and fix no direction: any axis through its
             # centre is right, and one across the line of sight sweeps the most unseen surface
-            centre = normals_meeting_point(surface.smooth, surface.normals)
+            centre = ball_centre(surface.smooth, surface.normals)
             if centre is not None:
                 sight = centre - judge.view.viewpoint
                 sight /= np.linalg.norm(sight)

@@ -72,6 +72,74 @@ def test_cylinder_is_completed_by_its_rotation_axis():
     assert after["fscore"] > before["fscore"] + 0.2 and after["precision"] > 0.9
 
 
+def sphere_mesh(radius=0.05, subdivisions=3) -> tuple[np.ndarray, np.ndarray]:
+    import open3d as o3d
+
+    mesh = o3d.geometry.TriangleMesh.create_sphere(radius=radius, resolution=40)
+    return np.asarray(mesh.vertices) + [0.0, 0.0, radius], np.asarray(mesh.triangles)
+
+
+def test_ball_is_swept_about_an_axis_across_the_view():
+    # a ball's normal lines meet in its centre and fix no axis; one across the line of sight
+    # sweeps the seen cap into the whole ball
+    scan, done, before, after = scan_and_score(sphere_mesh(), elevation=30.0)
+    assert done.meta["report"]["rotation"]["axis"] == "across the view"
+    axis = np.array(done.meta["rotation_axis"]["direction"])
+    sight = np.array(done.meta["rotation_axis"]["point"]) - scan.camera_position
+    assert abs(axis @ sight) / np.linalg.norm(sight) < 0.05
+    assert after["unseen_recall"] > 0.8 and after["precision"] > 0.9
+
+
+def test_ball_centre_needs_normals_that_meet_in_one_point():
+    from symfilter.filters._rotation import ball_centre
+
+    rng = np.random.default_rng(0)
+    directions = rng.normal(size=(2000, 3))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    centre = np.array([0.1, -0.2, 0.9])
+    assert ball_centre(centre + 0.05 * directions, directions) == pytest.approx(centre, abs=1e-9)
+    angle, height = rng.uniform(0, 2 * np.pi, 2000), rng.uniform(0, 0.12, 2000)
+    radial = np.c_[np.cos(angle), np.sin(angle), np.zeros(2000)]
+    assert ball_centre(0.04 * radial + np.c_[np.zeros((2000, 2)), height], radial) is None  # a can's side
+
+
+def test_axis_on_the_support_normal_gets_its_point_from_the_scan():
+    # the table fixes a can's direction; its point comes from turning the scan onto itself, not
+    # from the rim's noisy normals (measured with Kinect noise: 0.4 mm off the true axis)
+    v, f = cylinder_mesh()
+    scan = scan_mesh(v, f, distance=0.9, azimuth_deg=30, elevation_deg=35, noise="kinect", seed=3)
+    cloud = Cloud(scan.points, viewpoint=scan.camera_position, meta={"support_plane": [0, 0, 1, 0]})
+    done = symmetry_complete(cloud, plane_layer=False)
+    axis = done.meta["rotation_axis"]
+    assert abs(axis["direction"][2]) > 0.999
+    assert np.linalg.norm(np.array(axis["point"])[:2]) < 0.002  # the true axis is x = y = 0
+
+
+def test_back_plane_seen_through_the_top_is_kept():
+    # a box seen nearly straight at one face and from above: through the plane between its front
+    # and back only the top and a sliver of side map onto the scan (support 0.25), but consistently
+    # (0.975); measured unseen recall 0.745 with it, 0.225 without
+    v, f = box_mesh((0.2, 0.1, 0.15))
+    v = v - [0.1, 0.05, 0.0]
+    scan, done, before, after = scan_and_score((v, f), azimuth=80.0, elevation=30.0)
+    back = [p for p in done.meta["report"]["planes"] if p.get("accepted") and p["support"] < 0.4]
+    assert len(back) == 1 and back[0]["consistency"] >= 0.97 and abs(back[0]["normal"][1]) > 0.999
+    assert after["unseen_recall"] > 0.7 and after["precision"] > 0.95
+    strict = symmetry_complete(Cloud(scan.points, viewpoint=scan.camera_position), plane_layer=False,
+                               min_back_support=0.4)
+    assert len(strict.meta["symmetry_planes"]) == len(done.meta["symmetry_planes"]) - 1
+
+
+def test_rotation_axis_fitted_far_off_the_object_is_not_swept():
+    # a box seen at one face and its top has two families of parallel normals: the line-complex fit
+    # puts an axis far away, whose rings once took all memory
+    v, f = box_mesh((0.2, 0.1, 0.15))
+    scan = scan_mesh(v - [0.1, 0.05, 0.0], f, distance=0.9, azimuth_deg=0.0, elevation_deg=40.0, seed=3)
+    done = symmetry_complete(Cloud(scan.points, viewpoint=scan.camera_position), plane_layer=False)
+    assert done.meta["report"]["rotation"].get("fit_rejected_because") == "the fitted axis misses the object"
+    assert len(done) < 3 * len(scan.points)
+
+
 def test_asymmetric_block_is_refused():
     _, done, before, after = scan_and_score(l_block_mesh(), azimuth=210.0)
     assert done.meta["symmetry_planes"] == [] and "rotation_axis" not in done.meta
