@@ -23,6 +23,12 @@ def render(spec) -> str:
         bounds = f"[{p.range[0]:g}, {p.range[1]:g}]" if p.range else ", ".join(p.choices or ()) or "-"
         lines.append(f"| `{p.name}` | {info['type']} | `{info['default']}` | {bounds} | {p.unit or '-'} | {p.doc} |")
     body = spec.doc.strip().split("\n", 1)[1].strip() if "\n" in spec.doc.strip() else ""
+    lines += ["", "## Data flow", "", "What every object layer must carry when it runs (`symfilter check` and `symfilter run` "
+              "refuse a chain in which no filter before it provides it), reads when present, and leaves for the "
+              "filters after it:", "", "| requires | uses when present | provides | provides when found |",
+              "|---|---|---|---|",
+              "| " + " | ".join(", ".join(f"`{k}`" for k in keys) or "-" for keys in (
+                  spec.contract.requires, spec.contract.uses, spec.contract.provides, spec.contract.may_provide)) + " |"]
     lines += ["", body, "", "## In a filter script (defaults)", "", "```xml", write_mlx([spec.bind()]).strip(), "```",
               "", "## On the command line", "", f"`symfilter chain -o chain.mlx {spec.name} "
               + " ".join(f"--{p.name.replace('_', '-')} {p.format_text(p.default) if p.type is not bool else ''}".strip()

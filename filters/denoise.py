@@ -9,7 +9,7 @@ from symfilter.filters._surface import fit_surface
 from symfilter.plugin import Cloud, Param, register
 
 
-@register(category="Cleaning and Repairing")
+@register(category="Cleaning and Repairing", uses=("viewpoint",))
 def denoise(
     cloud: Cloud,
     *,

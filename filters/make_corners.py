@@ -9,7 +9,8 @@ import numpy as np
 from symfilter.plugin import Cloud, Param, register
 
 
-@register(category="Completion")
+@register(category="Completion", requires=("meta.planes", "attr.plane"),
+          provides=("meta.corners", "meta.corner_pairs", "meta.corner_sources"))
 def make_corners(
     cloud: Cloud,
     *,

@@ -17,7 +17,7 @@ BPA_RADII = (1.5, 3.0, 6.0)
 NAIVE_ALPHA_SPACINGS = 2.0
 
 
-@register(category="Remeshing, Simplification and Reconstruction")
+@register(category="Remeshing, Simplification and Reconstruction", uses=("viewpoint", "attr.synthesized"))
 def mesh(
     cloud: Cloud,
     *,

@@ -26,7 +26,9 @@ MAX_SCORE_POINTS = 1500
 BATCH_POINTS = 2_000_000
 
 
-@register(category="Completion")
+@register(category="Completion", requires=("meta.corners",),
+          uses=("meta.planes", "meta.support_plane", "viewpoint"), provides=("meta.symmetry_planes",),
+          may_provide=("attr.synthesized", "attr.mirror"))
 def mirror_complete(
     cloud: Cloud,
     *,

@@ -143,7 +143,7 @@ def _clean_meta(cloud: Cloud, **meta) -> dict:
     return {**{k: v for k, v in cloud.meta.items() if k != "report"}, **meta}
 
 
-@register(category="Segmentation")
+@register(category="Segmentation", uses=("viewpoint",), may_provide=("meta.support_plane", "attr.object"))
 def separate(
     cloud: Cloud,
     *,

@@ -16,7 +16,7 @@ def _least_squares_plane(points: np.ndarray) -> tuple[np.ndarray, float]:
     return normal, float(-normal @ centroid)
 
 
-@register(category="Completion")
+@register(category="Completion", uses=("attr.edge", "viewpoint"), provides=("meta.planes", "attr.plane"))
 def split_planes(
     cloud: Cloud,
     *,

@@ -34,7 +34,7 @@ def view_hemisphere(normals: np.ndarray, points: np.ndarray) -> np.ndarray:
     return best
 
 
-@register(category="Completion")
+@register(category="Completion", uses=("viewpoint",), provides=("attr.edge",))
 def strip_edges(
     cloud: Cloud,
     *,

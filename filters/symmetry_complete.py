@@ -21,7 +21,8 @@ WORK_POINTS = 20000
 NEIGHBOURS = 16
 
 
-@register(category="Completion")
+@register(category="Completion", uses=("viewpoint", "meta.support_plane"),
+          provides=("meta.symmetry_planes", "attr.synthesized", "attr.mirror"), may_provide=("meta.rotation_axis",))
 def symmetry_complete(
     cloud: Cloud,
     *,

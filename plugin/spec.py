@@ -5,12 +5,48 @@ from __future__ import annotations
 
 import functools
 import inspect
+import re
 import typing
 from dataclasses import dataclass
 from typing import Annotated, Any, Callable, Literal
 
 from symfilter.plugin.cloud import Cloud
 from symfilter.plugin.params import Length, Param, ParamError, ParamSpec
+
+#: what a filter can need from the filters before it, or leave for those after it: a layer
+#: metadata key (``meta.planes``), a per-vertex attribute (``attr.plane``) or the ``viewpoint``
+_CONTRACT_KEY = re.compile(r"(meta|attr)\.[a-z][a-z0-9_]*|viewpoint")
+
+
+def contract_text(key: str) -> str:
+    """``meta.planes`` -> "meta['planes']", ``attr.plane`` -> "attribute 'plane'" (for messages)."""
+    kind, _, name = key.partition(".")
+    return f"meta[{name!r}]" if kind == "meta" else f"attribute {name!r}" if kind == "attr" else key
+
+
+@dataclass(frozen=True)
+class Contract:
+    """The data flow of one filter, checked over a chain before any scan is read (PDAL's
+    ``addDimensions``/``prepare``): what every object layer must carry when the filter runs
+    (``requires``), what it reads when present (``uses``), what every object layer it returns
+    carries (``provides``) and what it adds when the scan allows (``may_provide``: a separate that
+    finds no table leaves the scan whole)."""
+
+    requires: tuple[str, ...] = ()
+    uses: tuple[str, ...] = ()
+    provides: tuple[str, ...] = ()
+    may_provide: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        for field_name in ("requires", "uses", "provides", "may_provide"):
+            keys = tuple(getattr(self, field_name))
+            for key in keys:
+                if not _CONTRACT_KEY.fullmatch(key):
+                    raise ValueError(f"{field_name}: {key!r} is not 'meta.NAME', 'attr.NAME' or 'viewpoint'")
+            object.__setattr__(self, field_name, keys)
+
+    def to_dict(self) -> dict[str, list[str]]:
+        return {k: list(getattr(self, k)) for k in ("requires", "uses", "provides", "may_provide")}
 
 
 @dataclass(frozen=True)
@@ -23,6 +59,7 @@ class FilterSpec:
     doc: str  # the author's docstring (without the generated Parameters section)
     params: tuple[ParamSpec, ...]
     func: Callable[..., Cloud | list[Cloud]]
+    contract: Contract = Contract()
 
     @property
     def python_name(self) -> str:
@@ -67,7 +104,7 @@ class FilterSpec:
     def to_dict(self) -> dict[str, Any]:
         return {"name": self.name, "python_name": self.python_name, "label": self.label,
                 "category": self.category, "summary": self.summary,
-                "params": [p.to_dict() for p in self.params]}
+                "params": [p.to_dict() for p in self.params], **self.contract.to_dict()}
 
     def render_numpydoc(self) -> str:
         lines = ["", "Parameters", "----------", "cloud : Cloud", "    The layer to filter."]
@@ -82,7 +119,8 @@ class FilterSpec:
         return head.rstrip() + "\n" + "\n".join(lines) + ("\n\nNotes\n" + tail if sep else "") + "\n"
 
     @classmethod
-    def from_function(cls, func: Callable, *, name: str | None, label: str | None, category: str) -> "FilterSpec":
+    def from_function(cls, func: Callable, *, name: str | None, label: str | None, category: str,
+                      contract: Contract = Contract()) -> "FilterSpec":
         hints = typing.get_type_hints(func, include_extras=True)
         signature = inspect.signature(func)
         params = []
@@ -111,21 +149,26 @@ class FilterSpec:
             params.append(ParamSpec(p.name, base, default, decl.doc, decl.unit, decl.range, choices))
         kebab = name or func.__name__.replace("_", "-")
         doc = inspect.cleandoc(func.__doc__ or "")
-        return cls(kebab, label or kebab.replace("-", " ").title(), category, doc, tuple(params), func)
+        return cls(kebab, label or kebab.replace("-", " ").title(), category, doc, tuple(params), func, contract)
 
 
 def register(func: Callable | None = None, *, name: str | None = None, label: str | None = None,
-             category: str = "Symfilter"):
+             category: str = "Symfilter", requires: tuple[str, ...] = (), uses: tuple[str, ...] = (),
+             provides: tuple[str, ...] = (), may_provide: tuple[str, ...] = ()):
     """Turn a filter function into a registered, validated, self-documenting filter.
 
     The function takes one cloud and keyword-only ``Annotated[T, Param(...)]`` parameters and
     returns a Cloud or a list of Clouds. The returned callable validates on every call.
+    ``requires``/``uses``/``provides``/``may_provide`` declare its data flow (:class:`Contract`;
+    keys ``meta.NAME``, ``attr.NAME``, ``viewpoint``), which chains are checked against.
     """
+    contract = Contract(tuple(requires), tuple(uses), tuple(provides), tuple(may_provide))
     if func is None:
-        return functools.partial(register, name=name, label=label, category=category)
+        return functools.partial(register, name=name, label=label, category=category, requires=contract.requires,
+                                 uses=contract.uses, provides=contract.provides, may_provide=contract.may_provide)
     from symfilter.plugin import registry
 
-    spec = FilterSpec.from_function(func, name=name, label=label, category=category)
+    spec = FilterSpec.from_function(func, name=name, label=label, category=category, contract=contract)
     registry.add(spec)
 
     @functools.wraps(func)
