@@ -32,29 +32,39 @@ def load(path: str | os.PathLike):
     return load_scan(path)
 
 
-def _viewpoint(meshset, viewpoint) -> Any:
-    """The camera centre (3,) to judge the current mesh from: the one given, else the one
-    :class:`MeshSet` read from the file it loaded (a PLY comment, a PCD ``VIEWPOINT``), else None."""
+def _session(meshset, viewpoint=None) -> Any:
+    """The MeshSet as a session kept in place: its current mesh is the object layer, seen from
+    ``viewpoint`` (3,) when given, else from the one known for that mesh (read from the file
+    :class:`MeshSet` loaded it from, or left by one of our filters)."""
     import numpy as np
 
-    if viewpoint is None:
-        viewpoint = getattr(meshset, "_symfilter_viewpoints", {}).get(meshset.current_mesh_id())
-    return None if viewpoint is None else np.asarray(viewpoint, dtype=np.float64).reshape(3)
-
-
-def _current_layer(meshset, viewpoint=None) -> Any:
-    """The current mesh as a Cloud (selection, quality, our attributes; pending matrix applied)."""
     from symfilter.plugin.meshlab import MeshLabSession
 
-    session = MeshLabSession.adopt(meshset, _viewpoint(meshset, viewpoint))
-    return session.cloud(meshset.current_mesh_id())
+    if viewpoint is not None:
+        viewpoint = np.asarray(viewpoint, dtype=np.float64).reshape(3)
+    return MeshLabSession.adopt(meshset, viewpoint)
 
 
-def _add_layers(meshset, layers) -> None:
+def _run(meshset, steps, *, keep_input: bool, viewpoint, replace: bool = False) -> Any:
+    """Run ``steps`` through the engine on the current mesh. Its outputs become new layers (the
+    last current; with ``replace``, instead of the current mesh); with ``keep_input=False`` the
+    chain runs in place on the MeshSet."""
+    from symfilter.plugin.cloud import Document
+    from symfilter.plugin.engine import Engine
     from symfilter.plugin.meshlab import add_layer
 
-    for cloud in layers:
+    session = _session(meshset, viewpoint)
+    engine = Engine(steps)
+    if not keep_input:
+        return engine.run(None, session=session)
+    source_id = meshset.current_mesh_id()
+    run = engine.run(Document([session.cloud(source_id)]))
+    if replace:
+        meshset.set_current_mesh(source_id)
+        meshset.delete_current_mesh()
+    for cloud in run.layers:
         add_layer(meshset, cloud)
+    return run
 
 
 def apply_filter(meshset, name: str, *, keep_input: bool = True, viewpoint=None, **params: Any) -> list:
@@ -62,21 +72,23 @@ def apply_filter(meshset, name: str, *, keep_input: bool = True, viewpoint=None,
 
     Its outputs are added as new layers (the last becomes current), as MeshLab does for filters
     that create layers; with ``keep_input=False`` the input layer is deleted. ``viewpoint`` (3,):
-    the camera centre (default: what :class:`MeshSet` read from the loaded file; a plain
-    pymeshlab MeshSet knows none, and the completion then assumes the camera at the origin).
-    Returns the output Clouds (whose ``meta`` holds what the filter found, e.g. symmetry planes).
+    the camera centre (default: what :class:`MeshSet` read from the loaded file, or what our
+    filter that made the current mesh knew; a plain pymeshlab MeshSet's own loads know none, and
+    the completion then assumes the camera at the origin). The metadata our filters leave
+    (planes, corners, the support plane) stays with the layers they add, so the next filter finds it.
+    Returns the output Clouds (whose ``meta`` holds what the filter found, e.g. symmetry planes;
+    the filter's report is the entry :func:`run_chain_on_meshset` returns, not part of ``meta``).
+
+    Raises
+    ------
+    symfilter.plugin.ContractError
+        When the current mesh lacks what the filter requires (``make-corners`` on a mesh
+        ``split-planes`` did not make).
     """
     from symfilter.plugin import registry
 
-    spec = registry.get(name)
-    step = spec.bind(**params)
-    source_id = meshset.current_mesh_id()
-    layers = spec.call(_current_layer(meshset, viewpoint), step.args)
-    if not keep_input:
-        meshset.set_current_mesh(source_id)
-        meshset.delete_current_mesh()
-    _add_layers(meshset, layers)
-    return layers
+    step = registry.get(name).bind(**params)
+    return _run(meshset, [step], keep_input=True, viewpoint=viewpoint, replace=not keep_input).layers
 
 
 def run_chain_on_meshset(meshset, chain, *, keep_input: bool = True, viewpoint=None):
@@ -88,20 +100,11 @@ def run_chain_on_meshset(meshset, chain, *, keep_input: bool = True, viewpoint=N
     of our filters runs, its outputs replace the layers. ``viewpoint`` as in :func:`apply_filter`.
     Returns the per-filter report entries.
     """
-    from symfilter.plugin.cloud import Document
-    from symfilter.plugin.meshlab import MeshLabSession
     from symfilter.plugin.mlx import Chain, read_mlx
-    from symfilter.plugin.script import run_chain
 
     if not isinstance(chain, Chain):
         chain = read_mlx(chain)
-    if not keep_input:
-        session = MeshLabSession.adopt(meshset, _viewpoint(meshset, viewpoint))
-        _, entries = run_chain(None, list(chain.steps), session=session)
-        return entries
-    doc, entries = run_chain(Document([_current_layer(meshset, viewpoint)]), list(chain.steps))
-    _add_layers(meshset, doc.layers)
-    return entries
+    return _run(meshset, chain.steps, keep_input=keep_input, viewpoint=viewpoint).reports
 
 
 def _file_viewpoint(path) -> Any:
@@ -136,10 +139,12 @@ def _meshset_class():
 
         def load_new_mesh(self, file_name, *args, **kwargs):
             """pymeshlab's loader; the file's viewpoint (PLY comment, PCD ``VIEWPOINT``) is kept for our filters."""
+            from symfilter.plugin.meshlab import record_viewpoint
+
             super().load_new_mesh(os.fspath(file_name), *args, **kwargs)
             viewpoint = _file_viewpoint(file_name)
             if viewpoint is not None:
-                self.__dict__.setdefault("_symfilter_viewpoints", {})[self.current_mesh_id()] = viewpoint
+                record_viewpoint(self, self.current_mesh_id(), viewpoint)
 
     return MeshSet
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 
@@ -173,7 +173,7 @@ KINDS: dict[str, Callable[[Method, MethodInput], Prediction]] = {
 
 
 # --- chains ------------------------------------------------------------------------------------
-_STEPS: dict[str, list] = {}
+_ENGINES: dict[str, Any] = {}
 
 
 def kinect_intrinsic() -> np.ndarray:
@@ -183,17 +183,15 @@ def kinect_intrinsic() -> np.ndarray:
 
 
 def _chain(path: str, points: np.ndarray, case: Case, unscale: float = 1.0) -> Prediction:
-    from symfilter.plugin.batch import result_cloud
-    from symfilter.plugin.cloud import Cloud, Document
+    from symfilter.plugin.cloud import Cloud
+    from symfilter.plugin.engine import Engine
     from symfilter.plugin.mlx import read_mlx
-    from symfilter.plugin.script import run_chain
 
-    if path not in _STEPS:
-        _STEPS[path] = list(read_mlx(path).steps)
+    if path not in _ENGINES:
+        _ENGINES[path] = Engine(read_mlx(path))
     meta = {"camera": {"extrinsic": np.eye(4).tolist(), "intrinsic": kinect_intrinsic().tolist()}}
-    cloud = Cloud(points, name=case.object, viewpoint=np.zeros(3), meta=meta)
-    doc, entries = run_chain(Document([cloud]), _STEPS[path])
-    result = result_cloud(doc)
+    run = _ENGINES[path].run(Cloud(points, name=case.object, viewpoint=np.zeros(3), meta=meta))
+    result, entries = run.result(), run.reports
     keep = result.attrs["object"] >= 0 if "object" in result.attrs else np.ones(len(result), dtype=bool)
     faces = None
     if result.faces is not None and len(result.faces):

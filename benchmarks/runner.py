@@ -117,7 +117,7 @@ def init_worker() -> None:
 
     import symfilter.filters  # noqa: F401
     import symfilter.measure  # noqa: F401
-    from symfilter.plugin.batch import result_cloud  # noqa: F401
+    from symfilter.plugin.engine import Engine  # noqa: F401
     from symfilter.plugin.mlx import read_mlx  # noqa: F401
 
     _BASELINE_MB = _rss_mb()

@@ -66,10 +66,7 @@ def run(chain_file, inputs, out_dir, jobs, timeout, resume, reproducible, max_fi
     """
     from symfilter.plugin.batch import BatchInterrupted, discover, run_batch, summary_table
 
-    try:
-        chain = read_mlx(chain_file)
-    except ChainError as error:
-        _fail(str(error))
+    chain = _read_chain(chain_file)
     _warn_changes(chain_file, chain)
     missing = [str(p) for p in inputs if not p.exists()]
     if missing:
@@ -99,6 +96,21 @@ def run(chain_file, inputs, out_dir, jobs, timeout, resume, reproducible, max_fi
     click.echo(f"results in {out_dir}/")
     if not all(o.ok for o in outcomes):
         sys.exit(EXIT_SOME_FAILED)
+
+
+def _read_chain(chain_file: Path):
+    """The validated chain, its order checked against the filters' declared contracts; exit 2 with
+    one line naming the file, the filter and what it lacks, before any scan is read."""
+    from symfilter.plugin.engine import ContractError, Engine
+
+    try:
+        chain = read_mlx(chain_file)
+        Engine(chain).check()
+    except ChainError as error:
+        _fail(str(error))
+    except ContractError as error:
+        _fail(f"{chain.source}: {error}")
+    return chain
 
 
 def _file_kind(path: Path) -> str:
@@ -153,6 +165,13 @@ def describe(name):
             click.echo(f"  --{p.name.replace('_', '-')}  {info['type']} = {info['default']}{extra}{unit}\n      {p.doc}")
         if not spec.params:
             click.echo("  (none)")
+        flow = [(title, keys) for title, keys in (
+            ("requires", spec.contract.requires), ("uses when present", spec.contract.uses),
+            ("provides", spec.contract.provides), ("provides when found", spec.contract.may_provide)) if keys]
+        if flow:
+            click.echo("\ndata flow:")
+            for title, keys in flow:
+                click.echo(f"  {title}: {' '.join(keys)}")
         return
     python_name = bridge.find_builtin(name)
     if python_name is None:
@@ -183,7 +202,7 @@ def check(chain_file, upgrade, output):
                 click.echo(f"{chain_file}: {change}")
             if output is not None:
                 click.echo(f"{output}: written, {len(changes)} change(s)")
-        chain = read_mlx(output if upgrade and output is not None else chain_file)
+        chain = _read_chain(output if upgrade and output is not None else chain_file)
     except ChainError as error:
         _fail(str(error))
     except OSError as error:

@@ -33,10 +33,11 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from symfilter.plugin.cloud import Cloud, Document
+from symfilter.plugin.engine import Engine, result_cloud  # noqa: F401  (result_cloud: importable from here)
 from symfilter.plugin.io import (DEFAULT_MAX_FILE_MB, DEFAULT_MAX_POINTS, ScanError, is_scan_file, load_scan,
                                  ply_bytes, safe_name)
 from symfilter.plugin.mlx import Chain, parse_mlx
-from symfilter.plugin.script import FilterError, run_chain
+from symfilter.plugin.script import FilterError
 
 TIMING_KEYS = ("seconds", "peak_memory_mb")
 DEFAULT_TIMEOUT = 600.0
@@ -141,20 +142,6 @@ def _layer_file(index: int, name: str) -> str:
     return f"{index:02d}-{re.sub(r'[^A-Za-z0-9_.-]+', '_', name)[:200]}.ply"
 
 
-def result_cloud(doc: Document) -> Cloud:
-    """The merged result with ``object`` (int, -1 = support/unassigned) and ``synthesized`` (0/1)."""
-    parts = []
-    for layer in doc.by_role("object", "support"):
-        neutral = -1 if layer.role == "support" else 0
-        parts.append(layer.with_attrs(object=layer.attr("object", neutral).astype(np.int32),
-                                      synthesized=layer.attr("synthesized", 0, np.uint8).astype(np.uint8)))
-    merged = Cloud.concat(parts, name="result", role="object", viewpoint=doc.viewpoint)
-    if not parts:
-        merged = merged.with_attrs(object=np.empty(0, np.int32), synthesized=np.empty(0, np.uint8))
-    keep = {k: merged.attrs[k] for k in ("object", "synthesized")}
-    return merged.replace(attrs=keep)
-
-
 #: Colour of the synthesized points in the project's layer files (MeshLab draws vertex colours).
 SYNTHESIZED_RGB = (0.85, 0.1, 0.1)
 
@@ -165,7 +152,7 @@ def project_layers(doc: Document) -> list[Cloud]:
     at a glance and either can be hidden; the merged result PLY keeps every point's own colour."""
     layers = []
     for layer in doc.layers:
-        added = layer.attr("synthesized", 0, np.uint8) > 0
+        added = layer.attr("synthesized") > 0
         if layer.role != "object" or not added.any() or added.all() or layer.faces is not None and len(layer.faces):
             layers.append(layer)
             continue
@@ -225,9 +212,8 @@ def build_outputs(path: Path, stem: str, chain: Chain, *, chain_hash: str | None
             warnings.simplefilter("ignore", PendingDeprecationWarning)
             cloud = load_scan(path, max_file_mb=max_file_mb, max_points=max_points)
             input_hash = file_sha256(path)
-            doc = Document([cloud.replace(name=stem)], source=str(path))
-            doc, entries = run_chain(doc, list(chain.steps), progress=progress)
-            result = result_cloud(doc)
+            run = Engine(chain).run(Document([cloud.replace(name=stem)], source=str(path)), progress=progress)
+            doc, entries, result = run.document, run.reports, run.result()
         payload = {  # everything is serialised before anything is written
             f"{stem}/{_layer_file(i, layer.name)}": ply_bytes(layer) for i, layer in enumerate(project_layers(doc))}
         report = {

@@ -14,6 +14,41 @@ import numpy as np
 ROLES = ("object", "support", "aux")
 
 
+@dataclass(frozen=True)
+class Attribute:
+    """One of our per-vertex attributes: its dtype, the value of a point that lacks it, what it
+    means, and how it crosses into a MeshLab MeshSet (``custom``: a custom per-vertex scalar of
+    the same name; ``selection`` / ``quality``: MeshLab's own vertex selection / quality)."""
+
+    name: str
+    dtype: str
+    default: int | float
+    meaning: str
+    meshlab: str = "custom"
+
+    def array(self, values: Any) -> np.ndarray:
+        return np.ascontiguousarray(values).astype(self.dtype, copy=False)
+
+
+#: The one table of our per-vertex attributes: the readers cast to these dtypes, ``Cloud.concat``
+#: fills with these defaults, the MeshSet bridge reads these back from MeshLab.
+ATTRIBUTES: dict[str, Attribute] = {a.name: a for a in (
+    Attribute("object", "int32", -1, "index of the object (separate) the point belongs to; -1 = support or unassigned"),
+    Attribute("synthesized", "uint8", 0, "1 for a point a completion created, 0 for an observed one"),
+    Attribute("plane", "int32", -1, "split-planes' plane id (meta['planes']); -1 = edge or no plane"),
+    Attribute("edge", "uint8", 0, "1 for a point strip-edges marked as lying on an edge"),
+    Attribute("mirror", "int32", -1, "index into meta['symmetry_planes'] of the plane that made the point; -1 = not mirrored"),
+    Attribute("pixel", "int32", -1, "row-major index of the depth-image pixel the point came from (RGB-D frames)"),
+    Attribute("selected", "uint8", 0, "MeshLab's vertex selection (1 = selected)", meshlab="selection"),
+    Attribute("quality", "float64", 0.0, "MeshLab's per-vertex quality", meshlab="quality"),
+)}
+
+
+def typed_attrs(attrs: Mapping[str, Any]) -> dict[str, np.ndarray]:
+    """``attrs`` with every attribute of :data:`ATTRIBUTES` in its dtype (others as they are)."""
+    return {k: ATTRIBUTES[k].array(v) if k in ATTRIBUTES else v for k, v in attrs.items()}
+
+
 def _as_points(array: Any, name: str, n: int | None = None) -> np.ndarray:
     array = np.ascontiguousarray(array, dtype=np.float64)
     if array.ndim != 2 or array.shape[1] != 3:
@@ -101,11 +136,14 @@ class Cloud:
     def with_meta(self, **meta: Any) -> "Cloud":
         return self.replace(meta={**self.meta, **meta})
 
-    def attr(self, name: str, default: float | int = 0, dtype: Any = np.int32) -> np.ndarray:
-        """Attribute ``name`` as an (n,) array, ``default`` where the layer lacks it."""
+    def attr(self, name: str, default: float | int | None = None, dtype: Any = None) -> np.ndarray:
+        """Attribute ``name`` as an (n,) array, ``default`` where the layer lacks it (by default the
+        one of :data:`ATTRIBUTES`, else 0 as int32)."""
         if name in self.attrs:
             return self.attrs[name]
-        return np.full(len(self), default, dtype=dtype)
+        known = ATTRIBUTES.get(name)
+        default = default if default is not None else known.default if known else 0
+        return np.full(len(self), default, dtype=dtype if dtype is not None else known.dtype if known else np.int32)
 
     def select(self, mask: np.ndarray) -> "Cloud":
         """Keep the points where ``mask`` (bool (n,) or int indices) selects; faces are dropped."""
@@ -118,7 +156,7 @@ class Cloud:
     @staticmethod
     def concat(clouds: Sequence["Cloud"], **fields: Any) -> "Cloud":
         """Stack the points (and faces) of several clouds into one; attributes missing in some
-        clouds get their neutral value (-1 for ``object``/``plane``, 0 otherwise)."""
+        clouds get their default of :data:`ATTRIBUTES` (0 for others)."""
         clouds = list(clouds)
         if not clouds:
             return Cloud(np.empty((0, 3)), **fields)
@@ -134,7 +172,7 @@ class Cloud:
         attrs = {}
         for key in keys:
             dtype = next(c.attrs[key].dtype for c in clouds if key in c.attrs)
-            neutral = -1 if key in ("object", "plane") else 0
+            neutral = ATTRIBUTES[key].default if key in ATTRIBUTES else 0
             attrs[key] = np.concatenate([c.attr(key, neutral, dtype) for c in clouds])
         offsets = np.cumsum([0] + [len(c) for c in clouds])
         faces = [c.faces + o for c, o in zip(clouds, offsets) if c.faces is not None]

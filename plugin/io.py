@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from symfilter.plugin.cloud import Cloud
+from symfilter.plugin.cloud import Cloud, typed_attrs
 
 OPEN3D_EXTENSIONS = {".pcd", ".xyz", ".xyzn", ".xyzrgb", ".pts"}
 MESHLAB_EXTENSIONS = {".obj", ".off", ".stl", ".e57", ".asc", ".ptx"}
@@ -288,10 +288,8 @@ def _read_ply(path: Path) -> Cloud:
         if vertex["red"].dtype.kind == "u":
             colors = colors / float(np.iinfo(vertex["red"].dtype).max)
     standard = {"x", "y", "z", "nx", "ny", "nz", "red", "green", "blue", "alpha"}
-    attrs = {k: np.array(vertex[k]) for k in vertex.dtype.names if k not in standard}  # copies: nothing keeps the map
-    for key in ("object", "synthesized", "plane", "edge"):
-        if key in attrs:
-            attrs[key] = attrs[key].astype(np.uint8 if key in ("synthesized", "edge") else np.int32)
+    # copies: nothing keeps the map
+    attrs = typed_attrs({k: np.array(vertex[k]) for k in vertex.dtype.names if k not in standard})
     faces = None
     if "face" in ply and ply["face"].count:
         lists = ply["face"].data[ply["face"].data.dtype.names[0]]
@@ -405,8 +403,8 @@ def _read_pcd(path: Path) -> Cloud:
     if colors is not None:
         colors = colors / 255.0 if colors.dtype.kind in "ui" else colors.astype(np.float64)
     normals = fields.pop("normals", None)
-    attrs = {key: (values[:, 0].astype(np.int32) if values.dtype.kind in "ui" else values[:, 0].astype(np.float32))
-             for key, values in fields.items() if values.ndim == 2 and values.shape[1] == 1}
+    attrs = typed_attrs({key: (values[:, 0].astype(np.int32) if values.dtype.kind in "ui" else values[:, 0].astype(np.float32))
+                         for key, values in fields.items() if values.ndim == 2 and values.shape[1] == 1})
     viewpoint = header.get("VIEWPOINT")
     # VIEWPOINT tx ty tz qw qx qy qz: the sensor's pose in the cloud's frame
     position = None

@@ -11,6 +11,7 @@ import functools
 import json
 import os
 import re
+import weakref
 from dataclasses import dataclass, field
 from importlib import resources
 from typing import Any
@@ -18,13 +19,13 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
-from symfilter.plugin.cloud import Cloud, Document
+from symfilter.plugin.cloud import ATTRIBUTES, Cloud, Document
 from symfilter.plugin.io import kept_cwd, safe_name
 from symfilter.plugin.params import ParamError, parse_float, parse_int
 from symfilter.plugin.script import FilterError
 
-#: our per-vertex attributes and their dtypes, read back from MeshLab custom per-vertex scalars
-SCALAR_ATTRS = {"object": "int32", "synthesized": "uint8", "plane": "int32", "edge": "uint8"}
+#: our per-vertex attributes held as MeshLab custom per-vertex scalars, and their dtypes
+SCALAR_ATTRS = {a.name: a.dtype for a in ATTRIBUTES.values() if a.meshlab == "custom"}
 
 
 def _norm(text: str) -> str:
@@ -312,7 +313,8 @@ class MeshLabStep:
 
 
 #: per-vertex attributes with a native MeshLab counterpart (not mirrored as custom scalars)
-SELECTION_ATTR, QUALITY_ATTR = "selected", "quality"
+SELECTION_ATTR, QUALITY_ATTR = (next(a.name for a in ATTRIBUTES.values() if a.meshlab == kind)
+                                for kind in ("selection", "quality"))
 
 
 @dataclass(frozen=True)
@@ -349,17 +351,32 @@ class MeshLabSession:
     @classmethod
     def adopt(cls, meshset, viewpoint: np.ndarray | None = None) -> "MeshLabSession":
         """A session on an existing MeshSet, kept in place: its current mesh is the object layer
-        (seen from ``viewpoint``), the others are ``aux``."""
+        (seen from ``viewpoint``, else from the viewpoint our filters left with it), the others are
+        ``aux``; the viewpoint and metadata :func:`add_layer` recorded for a mesh come back with it."""
         session = cls(meshset)
         current = meshset.current_mesh_id() if meshset.mesh_number() else -1
+        recorded = _RECORDED.get(meshset, {})
         for mesh_id in session.mesh_ids():
             mesh = meshset.mesh(mesh_id)
             dtypes = {key: np.dtype(dtype) for key, dtype in SCALAR_ATTRS.items() if _read_scalar(mesh, key) is not None}
             is_current = mesh_id == current
+            seen, meta = recorded.get(mesh_id, (None, {}))
+            seen = viewpoint if is_current and viewpoint is not None else seen
             session.layers[mesh_id] = _LayerInfo(_layer_name(mesh.label()) or "layer",
                                                  "object" if is_current else "aux",
-                                                 viewpoint if is_current else None, attr_dtypes=dtypes)
+                                                 seen, dict(meta), attr_dtypes=dtypes)
         return session
+
+    def flow(self):
+        """What the object layers carry, for the engine's contract check (see :class:`~symfilter.plugin.engine.Flow`)."""
+        from symfilter.plugin.engine import Flow
+
+        objects = [i for i in self.layers.values() if i.role == "object"]
+        if not objects:
+            return Flow.unknown()
+        return Flow(frozenset.intersection(*(frozenset(i.meta) for i in objects)),
+                    frozenset.intersection(*(frozenset(i.attr_dtypes) for i in objects)),
+                    all(i.viewpoint is not None for i in objects))
 
     def mesh_ids(self) -> list[int]:
         ids, candidate = [], 0
@@ -372,6 +389,7 @@ class MeshLabSession:
     def load(self, doc: Document) -> None:
         """Replace the MeshSet's contents with ``doc``'s layers (ids 0..n-1 in layer order)."""
         self.meshset.clear()
+        _RECORDED.pop(self.meshset, None)
         self.layers = {}
         self.source = doc.source
         for cloud in doc.layers:
@@ -489,21 +507,39 @@ def cloud_from_mesh(mesh, *, had_quality: bool = False, **fields: Any) -> Cloud:
         cloud = cloud.replace(points=np.array(mesh.transformed_vertex_matrix(), dtype=np.float64), normals=normals)
     attrs = {}
     if mesh.selected_vertex_number():
-        attrs[SELECTION_ATTR] = np.asarray(mesh.vertex_selection_array(), dtype=np.uint8)
+        attrs[SELECTION_ATTR] = ATTRIBUTES[SELECTION_ATTR].array(mesh.vertex_selection_array())
     if mesh.has_vertex_scalar():
-        quality = np.asarray(mesh.vertex_scalar_array(), dtype=np.float64)
+        quality = ATTRIBUTES[QUALITY_ATTR].array(mesh.vertex_scalar_array())
         if had_quality or quality.any():
             attrs[QUALITY_ATTR] = quality
     return cloud.with_attrs(**attrs) if attrs else cloud
 
 
+#: what a MeshSet mesh cannot hold of the layer :func:`add_layer` made it from (its viewpoint and
+#: metadata), per MeshSet and mesh id, so the next of our filters on that mesh finds them
+_RECORDED: "weakref.WeakKeyDictionary[Any, dict[int, tuple[np.ndarray | None, dict]]]" = weakref.WeakKeyDictionary()
+
+
+def recorded_viewpoint(meshset, mesh_id: int) -> np.ndarray | None:
+    """The viewpoint recorded for mesh ``mesh_id`` (:func:`add_layer`, :func:`record_viewpoint`), or None."""
+    return _RECORDED.get(meshset, {}).get(mesh_id, (None, {}))[0]
+
+
+def record_viewpoint(meshset, mesh_id: int, viewpoint: np.ndarray | None) -> None:
+    """Remember the camera centre of mesh ``mesh_id`` (a loaded scan's, read from its file)."""
+    _, meta = _RECORDED.setdefault(meshset, {}).get(mesh_id, (None, {}))
+    _RECORDED[meshset][mesh_id] = (None if viewpoint is None else np.asarray(viewpoint, dtype=np.float64), meta)
+
+
 def add_layer(meshset, cloud: Cloud) -> None:
     """Append ``cloud`` to ``meshset`` as a new current mesh: vertex quality and selection as
-    MeshLab's own, every other attribute as a custom per-vertex scalar of the same name."""
+    MeshLab's own, every other attribute as a custom per-vertex scalar of the same name; its
+    viewpoint and metadata are recorded beside the MeshSet (:meth:`MeshLabSession.adopt` reads them)."""
     quality = cloud.attrs.get(QUALITY_ATTR)
-    mesh = cloud.to_meshlab(**({} if quality is None else {"v_scalar_array": quality.astype(np.float64)}))
+    mesh = cloud.to_meshlab(**({} if quality is None else {"v_scalar_array": ATTRIBUTES[QUALITY_ATTR].array(quality)}))
     meshset.add_mesh(mesh, safe_name(cloud.name))
     added = meshset.current_mesh()
+    _RECORDED.setdefault(meshset, {})[meshset.current_mesh_id()] = (cloud.viewpoint, dict(cloud.meta))
     # attributes must be added after add_mesh (adding them before makes saving segfault)
     for key, values in cloud.attrs.items():
         if key != QUALITY_ATTR:

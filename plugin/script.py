@@ -1,11 +1,11 @@
 # SPDX-License-Identifier: BSD-3-Clause
-"""Steps (a filter with bound arguments) and running a chain of them over a Document."""
+"""Steps: a filter with bound arguments, run on every object layer of a Document (the chain runner
+is :mod:`symfilter.plugin.engine`)."""
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -95,40 +95,9 @@ class Step:
         return doc, {"params": _jsonable(self.args), "explain": explained}
 
 
-def run_chain(doc: Document | None, steps: list[Runnable],
-              progress: Callable[[int, Runnable], None] | None = None,
-              session: Any = None) -> tuple[Document, list[dict[str, Any]]]:
-    """Apply ``steps`` in order; return the final document and one report entry per step.
+def __getattr__(name: str) -> Any:
+    if name == "run_chain":  # moved to the engine; kept importable from here
+        from symfilter.plugin.engine import run_chain
 
-    Consecutive MeshLab built-ins run in one live MeshSet (a session), so the state MeshLab keeps
-    between filters survives; the layers become Clouds only where one of our filters comes.
-    ``session`` (given with ``doc=None``) starts the chain on a live MeshSet and leaves the final
-    layers in it.
-    """
-    entries = []
-    given = session is not None
-    live = given and doc is None
-    for index, step in enumerate(steps):
-        if progress is not None:
-            progress(index, step)
-        start = time.perf_counter()
-        if hasattr(step, "run_in"):
-            if session is None:
-                session = step.new_session()
-            if not live:
-                session.load(doc)
-                live = True
-            entry = step.run_in(session)
-            layers = session.layer_summary()
-        else:
-            if live:
-                doc, live = session.to_document(), False
-            doc, entry = step.run(doc)
-            layers = layer_summary(doc)
-        entries.append({"index": index + 1, "filter": step.name, "label": step.label, **entry,
-                        "seconds": round(time.perf_counter() - start, 4), "layers": layers})
-    if live:
-        doc = session.to_document()
-    elif given:
-        session.load(doc)
-    return doc, entries
+        return run_chain
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

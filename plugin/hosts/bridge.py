@@ -23,9 +23,9 @@ from pathlib import Path
 from typing import Any
 
 from symfilter.plugin import registry
-from symfilter.plugin.cloud import Document
+from symfilter.plugin.engine import Engine
 from symfilter.plugin.io import KNOWN_EXTENSIONS, load_scan, one_line, save_ply
-from symfilter.plugin.script import _jsonable, run_chain
+from symfilter.plugin.script import _jsonable
 
 #: where tools/meshlab-plugin.sh puts the pymeshlab build (relative to the repository)
 PLUGIN_ENV = "SYMFILTER_MESHLAB_PLUGIN"
@@ -52,7 +52,7 @@ def run(name: str, request: dict[str, Any], source: Path, out_dir: Path) -> dict
     # MeshLab labels a loaded layer by its file name; our layers are named by the stem
     name = stem if stem and f".{suffix.lower()}" in KNOWN_EXTENSIONS else label
     cloud = cloud.replace(name=name, meta=request.get("meta") or {})
-    doc, entries = run_chain(Document([cloud]), [step])
+    doc, entries = Engine([step]).run(cloud)  # refuses a layer that lacks what the filter requires
     out_dir.mkdir(parents=True, exist_ok=True)
     layers = []
     for index, layer in enumerate(doc.layers):
