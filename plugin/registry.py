@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import importlib
 import re
 import sys
 from importlib.metadata import entry_points
@@ -13,6 +12,7 @@ if TYPE_CHECKING:
     from symfilter.plugin.spec import FilterSpec
 
 ENTRY_POINT_GROUP = "symfilter.filters"
+BUILTIN = "symfilter"  # the entry point of our own filters
 
 _SPECS: dict[str, "FilterSpec"] = {}
 _ALIASES: dict[str, str] = {}  # renamed filters: old key -> current name
@@ -40,18 +40,28 @@ def add(spec: "FilterSpec") -> None:
 
 
 def _load() -> None:
-    """Import our filters and any third-party ones (entry-point group ``symfilter.filters``)."""
+    """Import every filter module named in the entry-point group ``symfilter.filters``: ours (entry
+    point ``symfilter``, declared in setup.cfg) first, then third-party ones. Their ``@register``
+    decorators fill the registry; the registry itself never imports a filter module, so
+    ``symfilter.plugin`` does not depend on ``symfilter.filters``."""
     global _loaded
     if _loaded:
         return
     _loaded = True
-    importlib.import_module("symfilter.filters")
-    for point in sorted(entry_points(group=ENTRY_POINT_GROUP), key=lambda p: p.name):
+    points = sorted(entry_points(group=ENTRY_POINT_GROUP), key=lambda p: (p.name != BUILTIN, p.name))
+    for point in points:
+        if point.name == BUILTIN:
+            point.load()  # our own filters failing to import is a bug: let it raise
+            continue
         try:
             point.load()
         except Exception as error:  # a broken plug-in must not break the tool
             print(f"symfilter: warning: plug-in {point.name!r} ({point.value}) failed to load: {error}",
                   file=sys.stderr)
+    if not any(p.name == BUILTIN for p in points) and not _SPECS:
+        raise RuntimeError(f"symfilter's own filters are not registered: the installed metadata has no "
+                           f"{ENTRY_POINT_GROUP!r} entry point {BUILTIN!r} (an install older than setup.cfg); "
+                           "reinstall with `pip install -e .` (or `bash tools/setup.sh`)")
 
 
 def specs() -> list["FilterSpec"]:
