@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 
-from symfilter.plugin import registry
+from symfilter.plugin import ContractError, registry
 from symfilter.plugin.io import load_scan
 
 from .conftest import ROOT, assert_same_points, chain_steps, engine, in_pymeshlab, layers_code
@@ -44,6 +44,11 @@ def applied(plugin_2025) -> dict:
 @pytest.mark.parametrize("spec", registry.specs(), ids=lambda s: s.python_name)
 def test_apply_filter_equals_the_engine(applied, spec):
     got = applied[spec.python_name]
+    if spec.contract.requires:  # on a bare scan both doors refuse it, with the same line
+        with pytest.raises(ContractError) as refused:
+            engine(scan_for(spec.python_name), [spec.bind()])
+        assert f"symfilter: {refused.value}" in got.get("error", ""), got
+        return
     assert "error" not in got, got.get("error")
     want = engine(scan_for(spec.python_name), [spec.bind()]).layers
     assert [layer["label"] for layer in got["layers"]] == [layer.name for layer in want]
