@@ -107,7 +107,7 @@ def picture(out_dir: Path, entry: ScanEntry, views: int = 3) -> bytes | None:
     if entry.ply is None:
         return None
     cloud = load_scan(out_dir / entry.ply)
-    synthesized = cloud.attr("synthesized", 0, np.uint8)
+    synthesized = cloud.attr("synthesized")
     table = cloud.attr("object", 0, np.int32) < 0
     return render_png(cloud.points, synthesized, table, entry.planes, cloud.viewpoint, views=views,
                       title=f"{entry.stem}: {int((synthesized == 0).sum())} observed, {int(synthesized.sum())} added")
