@@ -43,7 +43,11 @@ def main():
 @click.option("-o", "--output", "out_dir", type=click.Path(file_okay=False, path_type=Path),
               default=Path("symfilter-out"), show_default=True, help="Folder for the results.")
 @click.option("-j", "--jobs", type=click.IntRange(1, 256), default=1, show_default=True,
-              help="Worker processes (at most one per scan and per CPU).")
+              help="Worker processes (at most one per scan and per CPU); with --dask local, the LocalCluster's.")
+@click.option("--dask", "dask_address", metavar="ADDRESS",
+              help="Run the scans on a dask.distributed cluster: a scheduler address (tcp://HOST:8786) or "
+                   "`local` (a LocalCluster of --jobs processes). Same outputs as without; inputs and -o must be "
+                   "on a file system the workers share, at the same path. Needs `pip install 'symfilter[dask]'`.")
 @click.option("--timeout", type=click.FloatRange(min=0), default=DEFAULT_TIMEOUT, show_default=True,
               help="Seconds one scan may take before its worker is stopped and the scan fails (0: no limit).")
 @click.option("--resume", is_flag=True,
@@ -54,7 +58,7 @@ def main():
               help="Refuse input files larger than this.")
 @click.option("--max-points", type=click.IntRange(min=1), default=DEFAULT_MAX_POINTS, show_default=True,
               help="Refuse scans with more points than this.")
-def run(chain_file, inputs, out_dir, jobs, timeout, resume, reproducible, max_file_mb, max_points):
+def run(chain_file, inputs, out_dir, jobs, dask_address, timeout, resume, reproducible, max_file_mb, max_points):
     """Apply the filter script CHAIN (.mlx) to every scan in INPUT (files and/or folders).
 
     For each scan STEM it writes OUT/STEM.ply (all final layers merged, with `object` and
@@ -80,8 +84,9 @@ def run(chain_file, inputs, out_dir, jobs, timeout, resume, reproducible, max_fi
     paths = discover(inputs)
     if not paths:
         _fail(f"no scans found in {', '.join(map(str, inputs))} (known extensions: ply pcd xyz pts obj off stl e57 ..., and NAME-depth.png beside a camera_params.json)")
+    executor = _dask_executor(dask_address, jobs, len(paths)) if dask_address is not None else None
     try:
-        outcomes = run_batch(chain, paths, out_dir, jobs=jobs, timeout=timeout, resume=resume,
+        outcomes = run_batch(chain, paths, out_dir, jobs=jobs, timeout=timeout, resume=resume, executor=executor,
                              reproducible=reproducible, max_file_mb=max_file_mb, max_points=max_points)
     except ValueError as error:
         _fail(str(error))
@@ -94,11 +99,26 @@ def run(chain_file, inputs, out_dir, jobs, timeout, resume, reproducible, max_fi
     except KeyboardInterrupt:  # before the workers started: nothing was written
         click.echo("symfilter: interrupted by SIGINT; no scan started", err=True)
         sys.exit(EXIT_INTERRUPTED)
+    finally:
+        if executor is not None:
+            executor.close()
     click.echo(summary_table(outcomes))
     _record_failures(out_dir, outcomes)
     click.echo(f"results in {out_dir}/")
     if not all(o.ok for o in outcomes):
         sys.exit(EXIT_SOME_FAILED)
+
+
+def _dask_executor(address: str, jobs: int, scans: int):
+    """Connect to the cluster before anything is written: a missing dask or scheduler exits 2."""
+    from symfilter.plugin.cluster import ClusterUnavailable, DaskExecutor
+
+    if address != "local" and click.get_current_context().get_parameter_source("jobs").name != "DEFAULT":
+        _fail(f"--jobs is for local workers and --dask local; the cluster at {address} has its own workers")
+    try:
+        return DaskExecutor.connect(address, workers=min(jobs, scans))
+    except ClusterUnavailable as error:
+        _fail(str(error))
 
 
 def _file_kind(path: Path) -> str:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import errno
 import hashlib
+import itertools
 import json
 import os
 import re
@@ -400,18 +401,22 @@ def _cpu_count() -> int:
 _CONTEXT = None
 
 
-def _context():
+def _context(preload: tuple[str, ...] = ()):
     """The forkserver context: a clean server preloads the heavy modules once, workers fork from it.
 
     open3d and pymeshlab are not fork-safe after use, so workers never fork from this process; a
     forkserver worker starts in milliseconds instead of the ~1.5 s a spawned one spends importing.
+    ``preload`` adds modules the first call's process needs in its workers: each worker re-runs
+    the main script before its first job (Python 3.11 cannot preload ``__main__``), and under
+    ``dask worker`` that script imports dask (0.25 s per worker unless the server has it).
     """
     global _CONTEXT
     if _CONTEXT is None:
         import multiprocessing
 
         _CONTEXT = multiprocessing.get_context("forkserver")
-        _CONTEXT.set_forkserver_preload(["symfilter.plugin.batch", "symfilter.filters", "pymeshlab", "open3d"])
+        _CONTEXT.set_forkserver_preload(["symfilter.plugin.batch", "symfilter.filters", "pymeshlab", "open3d",
+                                         *preload])
     return _CONTEXT
 
 
@@ -557,14 +562,47 @@ class _SignalGuard:
         return False
 
 
+class WorkerPool:
+    """Idle workers kept from one call of :func:`_run_in_workers` to the next with the same chain,
+    folder and options (a dask worker's scans), so each scan does not start a process of its own."""
+
+    def __init__(self):
+        self.workers: list[_Worker] = []
+        self.logs = Path(tempfile.mkdtemp(prefix="symfilter-logs-"))
+
+    def close(self) -> None:
+        for worker in self.workers:
+            worker.stop(kill=False)
+        self.workers.clear()
+        shutil.rmtree(self.logs, ignore_errors=True)
+
+
+class WorkCancelled(Exception):
+    """The caller's ``stop`` check said the batch is over: the workers were killed mid-scan."""
+
+
+_WORKER_IDS = itertools.count(1)  # log file names, unique also across the calls that share a pool
+#: Seconds between two ``stop`` checks while scans run.
+_STOP_POLL_SECONDS = 0.5
+
+
 def _run_in_workers(chain: Chain, todo: list[_Job], stage_root: Path, *, jobs: int, timeout: float,
                     options: dict[str, Any], on_done: Callable[[_Job, ScanOutcome], None],
-                    on_stage: Callable[[_Job, int, str], None] | None) -> None:
-    ctx = _context()
-    logs = Path(tempfile.mkdtemp(prefix="symfilter-logs-"))
-    args = (chain.to_mlx(), chain.source, os.getcwd(), options)
-    pending, workers, busy = deque(todo), [], {}
-    start_failures, started, start_words = 0, 0, ""
+                    on_stage: Callable[[_Job, int, str], None] | None, cwd: str | None = None,
+                    stop: Callable[[], bool] | None = None, preload: tuple[str, ...] = (),
+                    pool: WorkerPool | None = None) -> None:
+    """Run ``todo`` in ``jobs`` forkserver workers that resolve relative paths against ``cwd``
+    (default: this process's); ``stop`` returning True kills them and raises :class:`WorkCancelled`;
+    ``preload``: more modules for a forkserver not started yet (:func:`_context`); ``pool``: start
+    from its idle workers and leave the idle ones there (it must always get the same arguments)."""
+    ctx = _context(preload)
+    logs = Path(tempfile.mkdtemp(prefix="symfilter-logs-")) if pool is None else pool.logs
+    args = (chain.to_mlx(), chain.source, os.getcwd() if cwd is None else cwd, options)
+    pending, workers, busy = deque(todo), [] if pool is None else pool.workers, {}
+    for worker in [w for w in workers if not w.process.is_alive()]:  # died while idle
+        workers.remove(worker)
+        worker.stop(kill=True)
+    start_failures, start_words = 0, ""
     from multiprocessing.connection import wait
 
     def stage_dir(job: _Job) -> Path:
@@ -615,8 +653,7 @@ def _run_in_workers(chain: Chain, todo: list[_Job], stage_root: Path, *, jobs: i
                                              + (f": {start_words}" if start_words else "")))
             wanted = min(jobs, len(pending) + sum(w.job is not None for w in workers))
             while len(workers) < wanted:
-                started += 1
-                workers.append(_Worker(ctx, args, logs / f"worker-{started}.log"))
+                workers.append(_Worker(ctx, args, logs / f"worker-{next(_WORKER_IDS)}.log"))
             for worker in workers:
                 if worker.ready and worker.job is None and pending:
                     dispatch(worker)
@@ -624,6 +661,10 @@ def _run_in_workers(chain: Chain, todo: list[_Job], stage_root: Path, *, jobs: i
                 continue  # nothing to wait for: start workers, or end when the start failures failed all
             deadlines = [w.deadline for w in workers if w.deadline is not None]
             wait_for = max(0.0, min(deadlines) - time.monotonic()) if deadlines else None
+            if stop is not None:
+                if stop():
+                    raise WorkCancelled()
+                wait_for = _STOP_POLL_SECONDS if wait_for is None else min(wait_for, _STOP_POLL_SECONDS)
             wait([w.conn for w in workers] + [w.process.sentinel for w in workers], wait_for)
             for worker in list(workers):
                 alive = True
@@ -647,13 +688,17 @@ def _run_in_workers(chain: Chain, todo: list[_Job], stage_root: Path, *, jobs: i
                     bury(worker, f"timed out after {timeout:g} s")  # or, before ready, a start failure
     finally:
         interrupted = sys.exc_info()[0] is not None
-        for worker in workers:
+        for worker in list(workers):
+            if pool is not None and not interrupted and worker.job is None and worker.process.is_alive():
+                continue
+            workers.remove(worker)
             worker.stop(kill=interrupted)
-        shutil.rmtree(logs, ignore_errors=True)
+        if pool is None:
+            shutil.rmtree(logs, ignore_errors=True)
 
 
 def run_batch(chain: Chain, paths: list[Path], out_dir: Path, *, jobs: int = 1, timeout: float = DEFAULT_TIMEOUT,
-              resume: bool = False, report: Callable[[str], None] | None = None,
+              resume: bool = False, report: Callable[[str], None] | None = None, executor: Any = None,
               **options: Any) -> list[ScanOutcome]:
     """Process every scan in worker processes; return one outcome per scan in input order.
 
@@ -665,6 +710,11 @@ def run_batch(chain: Chain, paths: list[Path], out_dir: Path, *, jobs: int = 1, 
         Seconds a scan may take before its worker is killed (0: no limit).
     resume
         Skip scans whose complete output set records the same input and chain hashes.
+    executor
+        Where the scans run instead of local workers (``jobs`` is then unused): an object whose
+        ``run(chain, todo, stage_root, out_dir, timeout=, options=, on_done=)`` stages and commits
+        each scan itself and passes every outcome to ``on_done``, such as
+        :class:`symfilter.plugin.cluster.DaskExecutor`.
 
     Raises
     ------
@@ -694,11 +744,14 @@ def run_batch(chain: Chain, paths: list[Path], out_dir: Path, *, jobs: int = 1, 
     if not todo:
         return ordered()
 
+    def on_committed(job: _Job, outcome: ScanOutcome) -> None:
+        outcomes[job.index] = outcome
+        progress.done(outcome)
+
     def on_done(job: _Job, outcome: ScanOutcome) -> None:
         if outcome.ok:
             outcome = _commit(outcome, stage_root / str(job.index), out_dir)
-        outcomes[job.index] = outcome
-        progress.done(outcome)
+        on_committed(job, outcome)
 
     def on_stage(job: _Job, step_index: int, name: str) -> None:
         progress.stage(job.path, step_index, len(chain), name)
@@ -718,8 +771,12 @@ def run_batch(chain: Chain, paths: list[Path], out_dir: Path, *, jobs: int = 1, 
                                              f"cannot write in {out_dir}: {error.strerror or error}"))
                 return ordered()
             try:
-                _run_in_workers(chain, todo, stage_root, jobs=workers, timeout=timeout, options=options,
-                                on_done=on_done, on_stage=on_stage if progress.tty else None)
+                if executor is not None:
+                    executor.run(chain, todo, stage_root, out_dir, timeout=timeout, options=options,
+                                 on_done=on_committed)
+                else:
+                    _run_in_workers(chain, todo, stage_root, jobs=workers, timeout=timeout, options=options,
+                                    on_done=on_done, on_stage=on_stage if progress.tty else None)
             finally:
                 shutil.rmtree(stage_root, ignore_errors=True)
     except _Interrupted as interrupt:
