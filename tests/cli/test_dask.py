@@ -1,0 +1,243 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""`symfilter run --dask` against a real scheduler and two worker processes started here with
+`dask scheduler` / `dask worker` on localhost: the same bytes, one-line failures, failure record,
+exit codes and --resume as `--jobs 2`; a dask worker killed mid-scan costs a retry, not the batch."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from symfilter.plugin.batch import STAGING_PREFIX, WORKER_NAME
+from symfilter.plugin.html_report import FAILURES_FILE
+from symfilter.plugin.io import save_ply
+from symfilter.plugin import Cloud
+
+ROOT = Path(__file__).parents[2]
+DASK = str(Path(sys.executable).with_name("dask"))
+CLI = [sys.executable, "-c", "import sys; from symfilter.cli import main; sys.exit(main())"]
+HULL = '<FilterScript><filter name="Convex Hull"/></FilterScript>'
+# pymeshlab's normals with a wide neighbourhood: about a second on 12000 points
+SLOW = ('<FilterScript><filter name="Compute normals for point sets"><Param type="RichInt" value="100" name="K"/>'
+        '<Param type="RichInt" value="10" name="smoothIter"/></filter></FilterScript>')
+
+
+class _Cluster:
+    """A scheduler and two single-threaded workers, each `dask` process in a session of its own."""
+
+    def __init__(self, folder: Path):
+        self.folder, self.processes = folder, []
+        scheduler_file = folder / "scheduler.json"
+        # a worker lost mid-scan: the scan runs once more elsewhere (like a killed --jobs worker), then fails
+        env = {**os.environ, "DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": "1"}
+        self._start([DASK, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                     "--scheduler-file", str(scheduler_file)], "scheduler", env)
+        self.address = json.loads(_wait_for(lambda: scheduler_file.is_file() and scheduler_file.read_text(),
+                                            "the scheduler file"))["address"]
+        self.workers = [self._start([DASK, "worker", self.address, "--nthreads", "1", "--host", "127.0.0.1",
+                                     "--no-dashboard", "--name", f"w{i}", "--local-directory", str(folder / f"w{i}")],
+                                    f"w{i}", os.environ) for i in (1, 2)]
+        for i in (1, 2):
+            _wait_for(lambda: "Registered to:" in (folder / f"w{i}.log").read_text(), f"worker w{i} to register")
+
+    def _start(self, command: list[str], name: str, env) -> subprocess.Popen:
+        with open(self.folder / f"{name}.log", "wb") as log:
+            process = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+        self.processes.append(process)
+        return process
+
+    def scan_subprocesses(self) -> dict[int, int]:
+        """pid of each scan subprocess -> pid of the dask worker process it runs for."""
+        table = {}
+        for entry in Path("/proc").iterdir():
+            try:
+                stat = (entry / "stat").read_text()
+            except (OSError, ValueError):
+                continue
+            table[int(entry.name) if entry.name.isdigit() else -1] = (
+                stat[stat.index("(") + 1:stat.rindex(")")], int(stat[stat.rindex(")") + 2:].split()[1]))
+        found = {}
+        for pid, (name, parent) in table.items():
+            if name == WORKER_NAME:
+                forkserver = table.get(parent, ("", 0))[1]  # scan subprocess <- forkserver <- dask worker process
+                found[pid] = forkserver
+        return found
+
+    def close(self) -> None:
+        for process in self.processes:
+            try:
+                os.killpg(process.pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+        for process in self.processes:
+            try:
+                process.wait(15)
+            except subprocess.TimeoutExpired:
+                os.killpg(process.pid, signal.SIGKILL)
+                process.wait()
+
+
+def _wait_for(predicate, what: str, limit: float = 90.0):
+    deadline = time.monotonic() + limit
+    while time.monotonic() < deadline:
+        try:
+            value = predicate()
+        except OSError:
+            value = None
+        if value:
+            return value
+        time.sleep(0.05)
+    raise AssertionError(f"gave up waiting for {what}")
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    running = _Cluster(tmp_path_factory.mktemp("dask"))
+    try:
+        yield running
+    finally:
+        running.close()
+
+
+def _run(*args: str, env=None) -> subprocess.CompletedProcess:
+    return subprocess.run([*CLI, "run", *args], capture_output=True, text=True, timeout=300, env=env)
+
+
+def _digest(folder: Path) -> dict[str, str]:
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def _lines(text: str) -> list[str]:
+    """Per-scan lines and the summary without the seconds (they differ between any two runs)."""
+    return sorted(" ".join(line.split(",")[:2]) if ": ok," in line else " ".join(line.split()[:4])
+                  for line in text.splitlines() if line.strip() and not line.startswith("results in "))
+
+
+def _blob(path: Path, rng: np.random.Generator) -> None:
+    save_ply(Cloud(rng.normal(size=(40, 3))), path)
+
+
+def _coincident(path: Path, rng: np.random.Generator) -> None:
+    """Copies of one point: MeshLab's Convex Hull crashes natively (SIGSEGV) on them."""
+    save_ply(Cloud(np.tile(rng.normal(size=(1, 3)), (int(rng.integers(4, 12)), 1))), path)
+
+
+def test_samples_give_the_bytes_of_jobs_2(tmp_path, cluster):
+    chain = str(ROOT / "samples/chains/symfilter.mlx")
+    local = _run("--jobs", "2", "--reproducible", chain, str(ROOT / "samples/scans"), "-o", str(tmp_path / "local"))
+    dask = _run("--dask", cluster.address, "--reproducible", chain, str(ROOT / "samples/scans"),
+                "-o", str(tmp_path / "dask"))
+    assert local.returncode == dask.returncode == 0, dask.stderr
+    assert len(_digest(tmp_path / "local")) > 5 * 4
+    assert _digest(tmp_path / "dask") == _digest(tmp_path / "local")
+    assert _lines(dask.stderr) == _lines(local.stderr) and len(dask.stderr.splitlines()) == 5  # nothing from dask
+    assert _lines(dask.stdout) == _lines(local.stdout)
+
+
+def test_200_scans_with_native_crashes_give_the_bytes_failures_and_resume_of_jobs_2(tmp_path, cluster):
+    rng = np.random.default_rng(10)
+    scans = tmp_path / "scans"
+    scans.mkdir()
+    crashing = set(rng.choice(200, 6, replace=False).tolist())
+    for i in range(200):
+        (_coincident if i in crashing else _blob)(scans / f"scan{i:03d}.ply", rng)
+    chain = tmp_path / "hull.mlx"
+    chain.write_text(HULL)
+    local = _run("--jobs", "2", "--reproducible", str(chain), str(scans), "-o", str(tmp_path / "local"))
+    dask = _run("--dask", cluster.address, "--reproducible", str(chain), str(scans), "-o", str(tmp_path / "dask"))
+    assert local.returncode == dask.returncode == 1
+    errors = [line for line in dask.stderr.splitlines() if ": error: " in line]
+    assert len(errors) == 6 and all(": error: worker died (signal 11)" in e for e in errors)
+    assert {int(e.split("scan")[-1][:3]) for e in errors} == crashing
+    assert _lines(dask.stderr) == _lines(local.stderr)
+    assert "194 ok, 6 failed" in dask.stdout
+    outputs = _digest(tmp_path / "dask")
+    assert FAILURES_FILE in outputs and sum("/" not in name and name.endswith(".ply") for name in outputs) == 194
+    assert outputs == _digest(tmp_path / "local")
+    assert not [p for p in (tmp_path / "dask").iterdir() if p.name.startswith(STAGING_PREFIX)]
+
+    before = {str(p): (p.stat().st_ino, p.stat().st_mtime_ns) for p in (tmp_path / "dask").rglob("*")}
+    again = _run("--dask", cluster.address, "--resume", "--reproducible", str(chain), str(scans),
+                 "-o", str(tmp_path / "dask"))
+    assert again.returncode == 1 and again.stderr.count("skipped, outputs up to date") == 194
+    assert "0 ok, 6 failed, 194 skipped (outputs up to date)" in again.stdout
+    assert {str(p): (p.stat().st_ino, p.stat().st_mtime_ns) for p in (tmp_path / "dask").rglob("*")} == before
+
+
+def test_a_dask_worker_killed_mid_scan_costs_that_scan_a_retry(tmp_path, cluster):
+    rng = np.random.default_rng(11)
+    scans = tmp_path / "scans"
+    scans.mkdir()
+    for i in range(3):
+        save_ply(Cloud(rng.normal(size=(12000, 3))), scans / f"slow{i}.ply")
+    chain = tmp_path / "slow.mlx"
+    chain.write_text(SLOW)
+    batch = subprocess.Popen([*CLI, "run", "--dask", cluster.address, "--reproducible", str(chain), str(scans),
+                              "-o", str(tmp_path / "dask")], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    dask_worker = _wait_for(lambda: next(iter(cluster.scan_subprocesses().values()), None), "a scan subprocess")
+    os.kill(dask_worker, signal.SIGKILL)  # the dask worker process itself; its nanny starts another
+    stdout, stderr = batch.communicate(timeout=240)
+    assert batch.returncode == 0, stderr
+    assert "3 ok, 0 failed" in stdout and stderr.count(": ok, 12000 -> 12000 points") == 3
+    outputs = _digest(tmp_path / "dask")
+    assert sorted(name for name in outputs if "/" not in name) == sorted(
+        f"slow{i}{ext}" for i in range(3) for ext in (".ply", ".mlp", ".json"))
+
+
+def test_dask_local_starts_its_own_cluster_of_jobs_processes(tmp_path):
+    chain = str(ROOT / "samples/chains/thesis.mlx")
+    inputs = [str(ROOT / "samples/scans/box.ply"), str(ROOT / "samples/scans/house.ply")]
+    local = _run("--jobs", "2", "--reproducible", chain, *inputs, "-o", str(tmp_path / "local"))
+    dask = _run("--dask", "local", "--jobs", "2", "--reproducible", chain, *inputs, "-o", str(tmp_path / "dask"))
+    assert local.returncode == dask.returncode == 0, dask.stderr
+    assert _digest(tmp_path / "dask") == _digest(tmp_path / "local")
+    assert _lines(dask.stderr) == _lines(local.stderr) and len(dask.stderr.splitlines()) == 2, dask.stderr  # no dask noise
+
+
+def test_an_unreachable_scheduler_exits_2_in_one_line_before_anything_is_written(tmp_path):
+    import socket
+
+    with socket.socket() as probe:  # a port nobody listens on
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    start = time.monotonic()
+    result = _run("--dask", f"tcp://127.0.0.1:{port}", str(ROOT / "samples/chains/thesis.mlx"),
+                  str(ROOT / "samples/scans/box.ply"), "-o", str(tmp_path / "out"))
+    assert result.returncode == 2 and time.monotonic() - start < 30
+    assert result.stderr.splitlines() == [
+        f"symfilter: error: cannot reach the dask scheduler at tcp://127.0.0.1:{port}: "
+        f"Timed out trying to connect to tcp://127.0.0.1:{port} after 5 s"]
+    assert not (tmp_path / "out").exists()
+
+
+def test_without_dask_installed_the_option_exits_2_in_one_line(tmp_path):
+    blocked = [sys.executable, "-c", "import sys; sys.modules['distributed'] = None; "  # import distributed fails
+               "from symfilter.cli import main; sys.exit(main())"]
+    result = subprocess.run([*blocked, "run", "--dask", "local", str(ROOT / "samples/chains/thesis.mlx"),
+                             str(ROOT / "samples/scans/box.ply"), "-o", str(tmp_path / "out")],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2
+    assert len(result.stderr.splitlines()) == 1 and "--dask needs dask.distributed" in result.stderr
+    assert "pip install 'symfilter[dask]'" in result.stderr and not (tmp_path / "out").exists()
+
+
+def test_jobs_with_a_scheduler_address_is_a_usage_error(tmp_path, cluster):
+    result = _run("--dask", cluster.address, "--jobs", "2", str(ROOT / "samples/chains/thesis.mlx"),
+                  str(ROOT / "samples/scans/box.ply"), "-o", str(tmp_path / "out"))
+    assert result.returncode == 2 and "--jobs is for local workers and --dask local" in result.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_help_documents_dask():
+    text = " ".join(subprocess.run([*CLI, "run", "--help"], capture_output=True, text=True).stdout.split())
+    assert "--dask ADDRESS" in text and "tcp://HOST:8786" in text and "`local`" in text
