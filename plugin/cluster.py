@@ -11,22 +11,25 @@ inputs, the output folder and the current folder must be seen by every worker at
 
 from __future__ import annotations
 
-import functools
 import logging
 import multiprocessing
 import os
 import secrets
+import shutil
+import signal
 import socket
 import threading
+import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from symfilter.plugin.batch import (ScanOutcome, WorkCancelled, WorkerPool, _commit, _cpu_count, _Job,
-                                    _run_in_workers)
-from symfilter.plugin.mlx import Chain, parse_mlx
+from symfilter.plugin.batch import (_STOP_POLL_SECONDS, ScanOutcome, WorkCancelled, WorkerPool, _commit, _cpu_count,
+                                    _Job, _run_in_workers)
+from symfilter.plugin.mlx import Chain
 
 #: Seconds to reach a scheduler before ``--dask ADDRESS`` gives up (exit 2).
-CONNECT_SECONDS = 10.0
+CONNECT_SECONDS = 5.0
 #: Times a scan is run again on another dask worker after the one running it died (``--dask local``;
 #: a scheduler of your own applies its ``distributed.scheduler.allowed-failures``, 3 by default).
 LOCAL_ALLOWED_FAILURES = 1
@@ -65,14 +68,27 @@ class DaskExecutor:
                                      "`pip install 'symfilter[dask]'`") from None
         if address == "local":
             workers = max(1, min(workers, _cpu_count()))
-            with dask.config.set({"distributed.scheduler.allowed-failures": LOCAL_ALLOWED_FAILURES}):
-                # no dashboard: it needs bokeh, and a second batch would warn that its port is taken
-                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                       dashboard_address=None, silence_logs=logging.ERROR)
+            # The workers start with SIGINT and SIGHUP ignored (kept across exec): a terminal signals
+            # the whole group, and only this process decides, as with --jobs. No dashboard (it needs
+            # bokeh); the scheduler's HTTP server on a free loopback port, not on 8787, where a second
+            # batch would warn that the port is taken.
+            terminal = (signal.SIGINT, signal.SIGHUP)
+            previous = {s: signal.signal(s, signal.SIG_IGN) for s in terminal} if _main_thread() else {}
+            try:
+                with dask.config.set({"distributed.scheduler.allowed-failures": LOCAL_ALLOWED_FAILURES}):
+                    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                           host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                                           scheduler_kwargs={"dashboard": False}, silence_logs=logging.ERROR)
+            except Exception as error:
+                raise ClusterUnavailable(f"cannot start a dask LocalCluster: {type(error).__name__}: "
+                                         f"{' '.join(str(error).split())}") from None
+            finally:
+                for s, handler in previous.items():
+                    signal.signal(s, handler)
             return cls(Client(cluster), cluster)
         try:
             client = Client(address, timeout=CONNECT_SECONDS)
-        except (OSError, TimeoutError, ValueError) as error:
+        except Exception as error:  # OSError when nobody answers, ValueError for a bad address, ...; all one line
             reason = " ".join(str(error).split()) or type(error).__name__
             raise ClusterUnavailable(f"cannot reach the dask scheduler at {address}: {reason}") from None
         return cls(client)
@@ -103,8 +119,20 @@ class DaskExecutor:
                 on_done(job, _outcome(future, job))
         finally:
             pending = [f for f in futures if not f.done()]
-            if pending:  # interrupted: running tasks see the cancel and kill their scan's subprocess
+            if pending:  # interrupted: running tasks see the cancel, kill their scan's subprocess, commit nothing
                 self.client.cancel(pending, force=True)
+                self._wait_idle(str(args[4]))
+
+    def _wait_idle(self, stage_root: str, limit: float = 10.0) -> None:
+        """Wait until no worker runs a scan of this batch, so none is committed after the client stops."""
+        deadline = time.monotonic() + limit
+        while time.monotonic() < deadline:
+            try:
+                if not any(self.client.run(_busy, stage_root).values()):
+                    return
+            except Exception:  # workers gone: nothing of theirs is left to wait for
+                return
+            time.sleep(_STOP_POLL_SECONDS / 2)
 
 
 def _outcome(future, job: _Job) -> ScanOutcome:
@@ -120,21 +148,32 @@ def _outcome(future, job: _Job) -> ScanOutcome:
     return ScanOutcome(str(job.path), job.stem, False, reason)
 
 
-@functools.lru_cache(maxsize=8)
-def _chain(mlx_text: str, source: str) -> Chain:
-    return parse_mlx(mlx_text, source)
+def _main_thread() -> bool:
+    return threading.current_thread() is threading.main_thread()
+
+
+@dataclass(frozen=True)
+class _ChainText:
+    """A chain as the scans' subprocesses get it (its .mlx and source), not parsed here: parsing a chain
+    with MeshLab built-ins loads pymeshlab, which the dask worker process itself never needs."""
+
+    mlx: str
+    source: str
+
+    def to_mlx(self) -> str:
+        return self.mlx
 
 
 _POOLS: dict[int, tuple[tuple, WorkerPool]] = {}  # dask worker thread -> the arguments and pool of its last batch
-_BUSY: set[int] = set()  # threads running a scan with their pool
+_BUSY: dict[int, str] = {}  # threads running a scan -> its batch's staging folder
 _POOLS_LOCK = threading.Lock()
 
 
-def _pool(key: tuple) -> WorkerPool:
+def _pool(key: tuple, stage_root: str) -> WorkerPool:
     """This thread's pool for ``key``, marked busy; a pool kept for other arguments (an earlier batch) is closed."""
     thread = threading.get_ident()
     with _POOLS_LOCK:
-        _BUSY.add(thread)
+        _BUSY[thread] = stage_root
         kept = _POOLS.get(thread)
         if kept is not None and kept[0] == key:
             return kept[1]
@@ -151,6 +190,12 @@ def _close_idle_pools() -> int:
     for pool in idle:
         pool.close()
     return len(idle)
+
+
+def _busy(stage_root: str) -> int:
+    """Scans of the batch staging in ``stage_root`` running on this dask worker."""
+    with _POOLS_LOCK:
+        return sum(root == stage_root for root in _BUSY.values())
 
 
 def _allow_children() -> None:
@@ -182,20 +227,27 @@ def _scan_task(mlx_text: str, source: str, cwd: str, options: dict[str, Any], st
     _allow_children()
     outcomes: list[ScanOutcome] = []
 
+    stage_dir = Path(stage_root) / str(index)
+
     def on_done(job: _Job, outcome: ScanOutcome) -> None:
-        if outcome.ok:
-            outcome = _commit(outcome, Path(stage_root) / str(job.index), Path(out_dir))
+        if outcome.ok and _wanted():
+            outcome = _commit(outcome, stage_dir, Path(out_dir))
         outcomes.append(outcome)
 
-    pool = _pool((mlx_text, source, cwd, repr(sorted(options.items()))))
+    pool = _pool((mlx_text, source, cwd, repr(sorted(options.items()))), stage_root)
     try:
-        _run_in_workers(_chain(mlx_text, source), [_Job(index, Path(path), stem)], Path(stage_root), jobs=1,
+        _run_in_workers(_ChainText(mlx_text, source), [_Job(index, Path(path), stem)], Path(stage_root), jobs=1,
                         timeout=timeout, options=options, on_done=on_done, on_stage=None, cwd=cwd,
-                        stop=lambda: not _wanted(), preload=_WORKER_MAIN_IMPORTS,
-                        pool=pool)
+                        stop=lambda: not _wanted(), preload=_WORKER_MAIN_IMPORTS, pool=pool)
     except WorkCancelled:
-        return ScanOutcome(path, stem, False, "cancelled")
+        outcomes.append(ScanOutcome(path, stem, False, "cancelled"))
     finally:
+        if not _wanted():  # the client stopped and removed the staging folder; a late write may have made it again
+            shutil.rmtree(stage_dir, ignore_errors=True)
+            try:
+                os.rmdir(stage_root)
+            except OSError:
+                pass
         with _POOLS_LOCK:
-            _BUSY.discard(threading.get_ident())
+            _BUSY.pop(threading.get_ident(), None)
     return outcomes[0]

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Set up symfilter on a fresh Debian machine: system library open3d needs, a virtualenv in .venv
-# with the exact versions CI uses (requirements-lock.txt), and symfilter itself (editable).
+# with the exact versions CI uses (requirements-lock.txt: also the extras bench and dask, so CI runs the
+# Dask tests against a real scheduler), and symfilter itself (editable).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 # --tests: also what only the tests need (Debian's Chromium: the HTML report is opened in a real browser;

@@ -194,6 +194,29 @@ def test_a_dask_worker_killed_mid_scan_costs_that_scan_a_retry(tmp_path, cluster
         f"slow{i}{ext}" for i in range(3) for ext in (".ply", ".mlp", ".json"))
 
 
+def test_an_interrupted_client_cancels_the_scans_keeps_whole_sets_and_exits_130(tmp_path, cluster):
+    rng = np.random.default_rng(12)
+    scans = tmp_path / "scans"
+    scans.mkdir()
+    for i in range(6):
+        save_ply(Cloud(rng.normal(size=(12000, 3))), scans / f"slow{i}.ply")
+    chain = tmp_path / "slow.mlx"
+    chain.write_text(SLOW)
+    out = tmp_path / "dask"
+    batch = subprocess.Popen([*CLI, "run", "--dask", cluster.address, str(chain), str(scans), "-o", str(out)],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    _wait_for(lambda: len(cluster.scan_subprocesses()) == 2, "both workers on a scan")
+    os.killpg(batch.pid, signal.SIGINT)
+    stdout, stderr = batch.communicate(timeout=120)
+    assert batch.returncode == 130, stderr
+    assert "symfilter: interrupted by SIGINT" in stderr and "Traceback" not in stderr
+    _wait_for(lambda: not cluster.scan_subprocesses(), "the cancelled scans' subprocesses to end", 10)
+    time.sleep(1)  # a scan committed after the client stopped would show now
+    finished = {line.split(":")[0] for line in stderr.splitlines() if ": ok," in line}
+    written = {p.name for p in out.iterdir()}
+    assert written == {f"{Path(f).stem}{ext}" for f in finished for ext in ("", ".ply", ".mlp", ".json")}
+
+
 def test_dask_local_starts_its_own_cluster_of_jobs_processes(tmp_path):
     chain = str(ROOT / "samples/chains/thesis.mlx")
     inputs = [str(ROOT / "samples/scans/box.ply"), str(ROOT / "samples/scans/house.ply")]
