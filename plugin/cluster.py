@@ -95,9 +95,9 @@ class DaskExecutor:
 
     def close(self) -> None:
         """Disconnect (and stop a LocalCluster); the scans' kept subprocesses on the workers end too."""
-        try:
-            self.client.run(_close_idle_pools)
-        except Exception:  # a worker that left or a scheduler gone: its processes end with it
+        try:  # a worker restarting or gone is skipped: its processes end with it
+            self.client.run(_close_idle_pools, on_error="ignore")
+        except Exception:  # the scheduler is gone
             pass
         self.client.close()
         if self.cluster is not None:
@@ -128,7 +128,7 @@ class DaskExecutor:
         deadline = time.monotonic() + limit
         while time.monotonic() < deadline:
             try:
-                if not any(self.client.run(_busy, stage_root).values()):
+                if not any(self.client.run(_busy, stage_root, on_error="ignore").values()):
                     return
             except Exception:  # workers gone: nothing of theirs is left to wait for
                 return

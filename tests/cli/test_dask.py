@@ -203,14 +203,15 @@ def test_an_interrupted_client_cancels_the_scans_keeps_whole_sets_and_exits_130(
     chain = tmp_path / "slow.mlx"
     chain.write_text(SLOW)
     out = tmp_path / "dask"
+    before = set(cluster.scan_subprocesses())  # idle ones a worker kept from an earlier batch, if any
     batch = subprocess.Popen([*CLI, "run", "--dask", cluster.address, str(chain), str(scans), "-o", str(out)],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
-    _wait_for(lambda: len(cluster.scan_subprocesses()) == 2, "both workers on a scan")
+    _wait_for(lambda: len(set(cluster.scan_subprocesses()) - before) == 2, "both workers on a scan of this batch")
     os.killpg(batch.pid, signal.SIGINT)
     stdout, stderr = batch.communicate(timeout=120)
     assert batch.returncode == 130, stderr
     assert "symfilter: interrupted by SIGINT" in stderr and "Traceback" not in stderr
-    _wait_for(lambda: not cluster.scan_subprocesses(), "the cancelled scans' subprocesses to end", 10)
+    _wait_for(lambda: not set(cluster.scan_subprocesses()) - before, "the cancelled scans' subprocesses to end", 10)
     time.sleep(1)  # a scan committed after the client stopped would show now
     finished = {line.split(":")[0] for line in stderr.splitlines() if ": ok," in line}
     written = {p.name for p in out.iterdir()}
