@@ -1,7 +1,7 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """Scans per second of `symfilter run` with `--jobs 1/2` and on a dask cluster of 1 and 2 workers.
 
-    python -m benchmarks.dask_scaling [--copies 12] [--chain samples/chains/thesis.mlx]
+    python -m benchmarks.dask_scaling [--chain samples/chains/symfilter.mlx] [--copies 4] [--repeat 2]
 
 The scans are ``--copies`` copies of each of ``samples/scans`` (5 scans each) under new names. The
 cluster is a `dask scheduler` and `dask worker --nthreads 1` processes on localhost, started here;
@@ -95,9 +95,9 @@ def _digest(folder: Path) -> dict[str, bytes]:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--copies", type=int, default=12, help="copies of each sample scan")
-    parser.add_argument("--chain", type=Path, default=ROOT / "samples/chains/thesis.mlx")
-    parser.add_argument("--repeat", type=int, default=1, help="timed runs per configuration (best kept)")
+    parser.add_argument("--copies", type=int, default=4, help="copies of each sample scan")
+    parser.add_argument("--chain", type=Path, default=ROOT / "samples/chains/symfilter.mlx")
+    parser.add_argument("--repeat", type=int, default=2, help="timed runs per configuration (best kept)")
     parser.add_argument("-o", "--output", type=Path, default=ROOT / "benchmarks/dask_scaling.md")
     args = parser.parse_args(argv)
 
@@ -137,8 +137,9 @@ def main(argv: list[str] | None = None) -> None:
     lines = [
         "# `symfilter run`: local workers and a dask cluster",
         "",
-        f"`python -m benchmarks.dask_scaling --copies {args.copies}`: {count} scans ({args.copies} copies of each of"
-        f" `samples/scans`), chain `{chain}`, `--reproducible`; every configuration wrote the same bytes.",
+        f"`python -m benchmarks.dask_scaling --chain {chain} --copies {args.copies} --repeat {args.repeat}`: {count}"
+        f" scans ({args.copies} copies of each of `samples/scans`), `--reproducible`, best of {args.repeat} timed"
+        " runs; every configuration wrote the same bytes.",
         f"Machine: {os.cpu_count()} CPUs, Python {platform.python_version()}; load average {load_before:.1f} before and"
         f" {os.getloadavg()[0]:.1f} after (other work on the machine: above {os.cpu_count()}, the figures are noisy).",
         "Wall clock of the whole command (CLI start, a forkserver per run for `--jobs`); the dask workers",
