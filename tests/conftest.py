@@ -133,7 +133,7 @@ def pytest_sessionfinish(session, exitstatus):
     whole_suite = all(Path(a).resolve() == GOLDEN.parent for a in config.args) or not config.args
     if exitstatus != 0 or config.getoption("--regen-goldens") or not whole_suite:
         return
-    if config.option.keyword or config.option.markexpr or config.option.lf:
+    if config.option.keyword or config.option.markexpr or getattr(config.option, "lf", False):
         return
     orphans = sorted(p for p in GOLDEN.rglob("*") if p.is_file() and p not in _visited)
     if orphans:
