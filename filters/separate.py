@@ -57,7 +57,7 @@ def fit_plane(points: np.ndarray, distance: float, iterations: int, seed: int,
     """RANSAC plane ``[a, b, c, d]`` (unit normal, ``n·x + d = 0``) and the inlier mask.
 
     Seeded numpy RANSAC (Fischler & Bolles, CACM 24(6), 1981), kept for ``split="distance"`` so that
-    its planes stay as recorded (:func:`fit_plane_open3d` is the faster one). All hypotheses are
+    its planes stay as recorded (:func:`fit_plane_sampled` is the faster one). All hypotheses are
     drawn at once, scored on a seeded sample of at most ``max_scored`` points, and the best is
     refined by least squares on its inliers (as PCL's ``optimizeModelCoefficients``), robustly.
     """
@@ -82,22 +82,39 @@ def fit_plane(points: np.ndarray, distance: float, iterations: int, seed: int,
     return _refined(points, np.append(normals[best], offsets[best]), distance)
 
 
-def fit_plane_open3d(points: np.ndarray, distance: float, iterations: int, seed: int,
-                     max_sampled: int = 20000) -> tuple[np.ndarray, np.ndarray]:
-    """As :func:`fit_plane`, with open3d's ``segment_plane`` on an evenly strided sample of at most
-    ``max_sampled`` points (C++, about 10x faster here); repeatable under ``o3d.utility.random.seed``
-    (checked in MESHLAB-FACTS.md), then refined on all points in the same way."""
-    import open3d as o3d
-
-    sample = points[:: max(1, -(-len(points) // max_sampled))]
+def fit_plane_sampled(points: np.ndarray, distance: float, iterations: int, seed: int,
+                      max_sampled: int = 20000, max_scored: int = 4000,
+                      max_refined: int = 50000) -> tuple[np.ndarray, np.ndarray]:
+    """As :func:`fit_plane`, on evenly strided samples: hypotheses from at most ``max_sampled`` points,
+    scored on at most ``max_scored`` of them, the best refined (as :func:`_refined`, from the 3 x 3
+    covariance) on at most ``max_refined``; the inlier mask is then taken over all points. Seeded numpy
+    only, so the same input gives the same plane in every call (open3d's ``segment_plane`` under
+    ``o3d.utility.random.seed`` returned a different plane on its first call in a process than on later
+    ones: 19548 vs 19547 inliers on learn26)."""
+    n = len(points)
+    sample = points[:: max(1, -(-n // max_sampled))]
     if len(sample) < 3:
-        return np.zeros(4), np.zeros(len(points), dtype=bool)
-    o3d.utility.random.seed(seed)
-    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(sample))
-    model = np.asarray(cloud.segment_plane(distance, 3, iterations)[0], dtype=np.float64)
-    if not np.isfinite(model).all() or np.linalg.norm(model[:3]) == 0:
-        return np.zeros(4), np.zeros(len(points), dtype=bool)
-    return _refined(points, model / np.linalg.norm(model[:3]), distance, exact=False)
+        return np.zeros(4), np.zeros(n, dtype=bool)
+    rng = np.random.default_rng(seed)
+    triples = sample[rng.integers(len(sample), size=(iterations, 3))]
+    normals = np.cross(triples[:, 1] - triples[:, 0], triples[:, 2] - triples[:, 0])
+    lengths = np.linalg.norm(normals, axis=1)
+    valid = lengths > 1e-12 * max(float(np.ptp(sample, axis=0).max()), 1e-300) ** 2
+    if not valid.any():
+        return np.zeros(4), np.zeros(n, dtype=bool)
+    normals = normals[valid] / lengths[valid, None]
+    offsets = -np.einsum("ij,ij->i", normals, triples[valid, 0])
+    scored = sample[:: max(1, -(-len(sample) // max_scored))]
+    counts = np.empty(len(normals), dtype=np.int64)
+    block = max(1, 2_000_000 // len(scored))
+    for start in range(0, len(normals), block):  # bounded memory: (points x block) distances at a time
+        stop = start + block
+        counts[start:stop] = np.count_nonzero(
+            np.abs(scored @ normals[start:stop].T + offsets[start:stop]) <= distance, axis=0)
+    best = int(np.argmax(counts))
+    model = np.append(normals[best], offsets[best])
+    model, _ = _refined(points[:: max(1, -(-n // max_refined))], model, distance, exact=False)
+    return model, np.abs(points @ model[:3] + model[3]) <= distance
 
 
 def _refined(points: np.ndarray, model: np.ndarray, distance: float,
@@ -222,7 +239,7 @@ def separate(
     problem = is_degenerate(points, 1e-12 * max(diagonal, 1.0))
     if problem is not None:
         return _left_whole(cloud, {"points": len(cloud)}, f"{problem}; nothing separated")
-    ransac = fit_plane_open3d if split == "convexity" else fit_plane
+    ransac = fit_plane_sampled if split == "convexity" else fit_plane
     plane, on_plane = ransac(points, plane_distance, iterations, seed)
     inliers = int(on_plane.sum())
     if inliers < max(3, min_plane_fraction * len(cloud)):
@@ -317,7 +334,7 @@ def _fit_table(points: np.ndarray, plane: np.ndarray, on_plane: np.ndarray, grow
                        1e-3 * distance), band)
         inside = np.abs(signed) <= band * growth
     slab = np.flatnonzero(on_plane)
-    refined, thin = fit_plane_open3d(points[slab], band * float(np.median(growth[slab])), iterations, seed)
+    refined, thin = fit_plane_sampled(points[slab], band * float(np.median(growth[slab])), iterations, seed)
     if thin.sum() >= 0.5 * len(slab):
         refined = refined if refined[:3] @ plane[:3] >= 0 else -refined
         plane = refined + 0.0

@@ -132,3 +132,23 @@ def test_the_inner_bottom_of_a_pot_at_table_height_goes_with_the_pot():
     # a concave crease parts the inner bottom from the wall (mOSD labels it a part of its own): one object
     inner = max(objects, key=lambda layer: np.count_nonzero(layer.attrs["part"] == 1))
     assert np.count_nonzero(inner.attrs["part"] == 1) > 0.9 * len(bottom)
+
+
+
+def test_the_support_plane_is_the_same_in_every_call_of_a_process(shared_data):
+    # open3d's seeded segment_plane gave another plane after some calls in a process than in the first
+    # ones (learn26: the third of four calls), and the object layers changed with it
+    import subprocess
+    import sys
+
+    code = ("import sys\n"
+            "from symfilter.filters import separate\n"
+            "from symfilter.plugin.io import load_scan\n"
+            "cloud = load_scan(sys.argv[1])\n"
+            "runs = [separate(cloud, split='convexity', min_cluster_size=300) for _ in range(4)]\n"
+            "planes = [layers[0].meta['support_plane'] for layers in runs]\n"
+            "sizes = [[len(layer) for layer in layers] for layers in runs]\n"
+            "print(all(p == planes[0] for p in planes), all(s == sizes[0] for s in sizes))\n")
+    scan = shared_data / "real-scans" / "mosd-learn" / "learn26.pcd"
+    done = subprocess.run([sys.executable, "-c", code, str(scan)], capture_output=True, text=True, timeout=300)
+    assert done.stdout.split() == ["True", "True"], done.stdout + done.stderr
