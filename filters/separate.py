@@ -40,6 +40,24 @@ def euclidean_clusters(points: np.ndarray, tolerance: float, cells_per_tolerance
     return connected_components(graph, directed=False)[1][cell]
 
 
+def flat_clusters(flat: np.ndarray, tolerance: float, max_cells: int = 2**24) -> np.ndarray | None:
+    """(n,) labels of the 8-connected components of the occupancy of (n, 2) points on a grid of
+    ``tolerance / 2``: points in touching cells join (at most 1.5 ``tolerance`` apart), an empty cell
+    parts them (a gap of half a ``tolerance`` or more). A stand-in for :func:`euclidean_clusters` where
+    the points are dense, as a table is: ndimage on the grid, no KD-tree (the band of a 640x480 RealSense
+    frame: 0.09 s -> 0.03 s, the same benchmark scores). None when the grid would exceed ``max_cells``."""
+    from scipy import ndimage
+
+    cells = np.floor((flat - flat.min(axis=0)) / (0.5 * tolerance)).astype(np.int64)
+    shape = cells.max(axis=0) + 1
+    if float(shape[0]) * float(shape[1]) > max_cells:
+        return None
+    occupied = np.zeros(tuple(shape), dtype=bool)
+    occupied[cells[:, 0], cells[:, 1]] = True
+    grid, _ = ndimage.label(occupied, structure=np.ones((3, 3), dtype=bool))
+    return grid[cells[:, 0], cells[:, 1]] - 1
+
+
 def is_degenerate(points: np.ndarray, tolerance: float) -> str | None:
     """Why ``points`` cannot hold a plane (fewer than 3, coincident, collinear), or None."""
     if len(points) < 3:
@@ -83,14 +101,19 @@ def fit_plane(points: np.ndarray, distance: float, iterations: int, seed: int,
 
 
 def fit_plane_sampled(points: np.ndarray, distance: float, iterations: int, seed: int,
-                      max_sampled: int = 20000, max_scored: int = 4000,
-                      max_refined: int = 50000) -> tuple[np.ndarray, np.ndarray]:
+                      max_sampled: int = 20000, max_scored: int = 4000, max_refined: int = 50000,
+                      confidence: float = 0.99, block: int = 32) -> tuple[np.ndarray, np.ndarray]:
     """As :func:`fit_plane`, on evenly strided samples: hypotheses from at most ``max_sampled`` points,
     scored on at most ``max_scored`` of them, the best refined (as :func:`_refined`, from the 3 x 3
-    covariance) on at most ``max_refined``; the inlier mask is then taken over all points. Seeded numpy
-    only, so the same input gives the same plane in every call (open3d's ``segment_plane`` under
-    ``o3d.utility.random.seed`` returned a different plane on its first call in a process than on later
-    ones: 19548 vs 19547 inliers on learn26)."""
+    covariance) on at most ``max_refined``; the inlier mask is then taken over all points.
+
+    At most ``iterations`` hypotheses, scored ``block`` at a time, stopping once ``confidence`` says
+    none better is likely: ``log(1 - confidence) / log(1 - w**3)`` hypotheses for the best inlier share
+    ``w`` so far (Hartley & Zisserman, section 4.7.1; PCL's ``RandomSampleConsensus`` with its default
+    probability 0.99). Seeded numpy only, so the same input gives the same plane in every call (open3d's
+    ``segment_plane`` under ``o3d.utility.random.seed`` did not: learn26 got another plane in the third
+    of four calls in one process).
+    """
     n = len(points)
     sample = points[:: max(1, -(-n // max_sampled))]
     if len(sample) < 3:
@@ -105,13 +128,19 @@ def fit_plane_sampled(points: np.ndarray, distance: float, iterations: int, seed
     normals = normals[valid] / lengths[valid, None]
     offsets = -np.einsum("ij,ij->i", normals, triples[valid, 0])
     scored = sample[:: max(1, -(-len(sample) // max_scored))]
-    counts = np.empty(len(normals), dtype=np.int64)
-    block = max(1, 2_000_000 // len(scored))
-    for start in range(0, len(normals), block):  # bounded memory: (points x block) distances at a time
+    best, best_count, needed, start = 0, -1, float(len(normals)), 0
+    while start < min(needed, len(normals)):
         stop = start + block
-        counts[start:stop] = np.count_nonzero(
-            np.abs(scored @ normals[start:stop].T + offsets[start:stop]) <= distance, axis=0)
-    best = int(np.argmax(counts))
+        counts = np.count_nonzero(np.abs(scored @ normals[start:stop].T + offsets[start:stop]) <= distance, axis=0)
+        top = int(np.argmax(counts))
+        if counts[top] > best_count:
+            best, best_count = start + top, int(counts[top])
+            share = best_count / len(scored)
+            if share >= 1.0:
+                break
+            if share > 0.0:
+                needed = np.log(1.0 - confidence) / np.log1p(-share**3)
+        start = stop
     model = np.append(normals[best], offsets[best])
     model, _ = _refined(points[:: max(1, -(-n // max_refined))], model, distance, exact=False)
     return model, np.abs(points @ model[:3] + model[3]) <= distance
@@ -300,7 +329,7 @@ def separate(
     index[rest] = rank[labels]
     regained = _reattach(points, signed, on_plane, index, plane, cluster_tolerance, plane_distance)
     if split == "convexity":
-        regained += _reattach_islands(points, on_plane, index, patch_edge)
+        regained += _reattach_islands(points, on_plane, index, plane, patch_edge)
     on_plane &= index < 0
     report["regained_from_plane"] = regained
     report["sizes"] = np.bincount(index[index >= 0], minlength=len(kept)).tolist()
@@ -370,16 +399,20 @@ def _convex_objects(points: np.ndarray, viewpoint: np.ndarray | None, plane: np.
     return row_ids(np.c_[clusters, segments])
 
 
-def _reattach_islands(points: np.ndarray, on_plane: np.ndarray, index: np.ndarray, gap: float) -> int:
-    """Give table-band points cut off from the table by more than ``gap`` (an island: the inner bottom
-    of a pot, walled off by the pot) to the object nearest to the island, when one lies within two
-    gaps. The table is the band's largest piece. ``index`` (n,) is updated in place; returns how many
-    points were given back."""
+def _reattach_islands(points: np.ndarray, on_plane: np.ndarray, index: np.ndarray, plane: np.ndarray,
+                      gap: float, max_cells: int = 2**24) -> int:
+    """Give table-band points cut off from the table by more than about ``gap`` (an island: the inner
+    bottom of a pot, walled off by the pot) to the object nearest to the island, when one lies within
+    two gaps. The table is the band's largest piece (:func:`flat_clusters` of the band on the plane).
+    ``index`` (n,) is updated in place; returns how many points were given back."""
     band = np.flatnonzero(on_plane & (index < 0))
     owners = np.flatnonzero(index >= 0)
     if len(band) < 2 or not len(owners):
         return 0
-    parts = euclidean_clusters(points[band], gap, cells_per_tolerance=2)
+    first, second = perpendicular_basis(plane[:3])
+    parts = flat_clusters(np.c_[points[band] @ first, points[band] @ second], gap, max_cells)
+    if parts is None:  # a huge sparse plane: cluster the points in 3-D instead
+        parts = euclidean_clusters(points[band], gap, cells_per_tolerance=2)
     sizes = np.bincount(parts)
     island = parts != np.argmax(sizes)
     if not island.any():
@@ -392,9 +425,10 @@ def _reattach_islands(points: np.ndarray, on_plane: np.ndarray, index: np.ndarra
         return 0
     island_of = parts[island]
     order = np.lexsort((distance, island_of))
-    first = order[np.r_[True, island_of[order][1:] != island_of[order][:-1]]]
+    first_of = order[np.r_[True, island_of[order][1:] != island_of[order][:-1]]]
     owner_of = np.full(count, -1)
-    owner_of[island_of[first]] = np.where(reached[first], index[owners[np.minimum(nearest[first], len(owners) - 1)]], -1)
+    owner_of[island_of[first_of]] = np.where(reached[first_of],
+                                             index[owners[np.minimum(nearest[first_of], len(owners) - 1)]], -1)
     given = owner_of[island_of]
     index[band[island][given >= 0]] = given[given >= 0]
     return int((given >= 0).sum())

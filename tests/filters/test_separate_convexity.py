@@ -152,3 +152,34 @@ def test_the_support_plane_is_the_same_in_every_call_of_a_process(shared_data):
     scan = shared_data / "real-scans" / "mosd-learn" / "learn26.pcd"
     done = subprocess.run([sys.executable, "-c", code, str(scan)], capture_output=True, text=True, timeout=300)
     assert done.stdout.split() == ["True", "True"], done.stdout + done.stderr
+
+
+def test_flat_clusters_part_what_a_gap_parts_and_join_dense_points():
+    import sys
+
+    module = sys.modules["symfilter.filters.separate"]
+    u, v = np.meshgrid(np.arange(0, 1, 0.01), np.arange(0, 1, 0.01))
+    flat = np.c_[u.ravel(), v.ravel()]
+    ring = np.hypot(*(flat - 0.5).T)
+    flat = flat[(ring < 0.2) | (ring > 0.3)]  # a disc inside a wider ring of empty table
+    labels = module.flat_clusters(flat, 0.05)
+    exact = module.euclidean_clusters(np.c_[flat, np.zeros(len(flat))], 0.05, cells_per_tolerance=2)
+    assert len(np.unique(labels)) == len(np.unique(exact)) == 2
+    assert len(np.unique(np.c_[labels, exact], axis=0)) == 2  # the same partition
+    assert module.flat_clusters(flat, 0.2).max() == 0  # the gap of 0.1 is less than 0.2
+    assert module.flat_clusters(flat * 1e4, 0.05, max_cells=1000) is None
+
+
+def test_sampled_ransac_finds_the_dominant_plane_the_same_way_every_time():
+    import sys
+
+    module = sys.modules["symfilter.filters.separate"]
+    rng = np.random.default_rng(5)
+    plane = np.c_[rng.uniform(-1, 1, (30000, 2)), rng.normal(0, 0.002, 30000)]
+    clutter = rng.uniform(-1, 1, (10000, 3))
+    points = np.r_[plane, clutter]
+    model, inliers = module.fit_plane_sampled(points, 0.01, 1000, 0)
+    assert abs(model[2]) > 0.9999 and abs(model[3]) < 1e-3
+    assert inliers[:30000].mean() > 0.99 and inliers[30000:].mean() < 0.02
+    again = module.fit_plane_sampled(points, 0.01, 1000, 0)
+    assert np.array_equal(model, again[0]) and np.array_equal(inliers, again[1])
