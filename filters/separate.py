@@ -266,7 +266,8 @@ def separate(
     points = cloud.points
     # a degenerate scene is degenerate in any sample; a large one is judged on an evenly strided sample
     probe = points[:: max(1, len(points) // 20000)] if split == "convexity" else points
-    problem = is_degenerate(probe, 1e-12 * max(float(np.linalg.norm(np.ptp(probe, axis=0))), 1.0))
+    diagonal = float(np.linalg.norm(np.ptp(probe, axis=0))) if len(probe) else 0.0
+    problem = is_degenerate(probe, 1e-12 * max(diagonal, 1.0))
     if problem is not None:
         return _left_whole(cloud, {"points": len(cloud)}, f"{problem}; nothing separated")
     ransac = fit_plane_sampled if split == "convexity" else fit_plane
