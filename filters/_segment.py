@@ -81,11 +81,12 @@ def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def convex_edges(centroids: np.ndarray, normals: np.ndarray, pairs: np.ndarray, *, concavity_deg: float,
                  smoothness: float, voxel: float, seed: float, sanity: bool = True,
-                 reliable: np.ndarray | None = None) -> np.ndarray:
+                 reliable: np.ndarray | None = None, convex_tolerance_deg: float = 0.0) -> np.ndarray:
     """Which adjacency ``pairs`` (m, 2) join one object: LCCP's ``connIsConvex`` on every pair at once.
 
-    A connection is kept when it is convex (normals turn away from each other), or concave by less than
-    ``concavity_deg``; convex-looking connections whose direction runs along the two surfaces'
+    A connection is kept when it is convex (normals turn away from each other, or towards each other by
+    less than ``convex_tolerance_deg`` along the connection: noise on a flat or gently convex surface),
+    or concave by less than ``concavity_deg``; convex-looking connections whose direction runs along the two surfaces'
     intersection line are refused (LCCP's sanity criterion: a box on a box), and so are steps between
     nearly parallel patches higher than ``smoothness * voxel`` beyond what the normals explain.
     A convex connection counts only between ``reliable`` (v,) patches (when given): a patch seen edge-on
@@ -96,7 +97,9 @@ def convex_edges(centroids: np.ndarray, normals: np.ndarray, pairs: np.ndarray, 
     n_s, n_t = normals[source], normals[target]
     t_to_s = centroids[source] - centroids[target]
     normal_angle = _angle_deg(n_s, n_t)
-    convex = np.einsum("ij,ij->i", n_s - n_t, t_to_s) >= 0
+    # (n_s - n_t) . d / |d| is 2 sin(bend / 2) for normals bending by ``bend`` along the connection d
+    margin = -2.0 * np.sin(np.radians(convex_tolerance_deg) / 2.0)
+    convex = np.einsum("ij,ij->i", n_s - n_t, t_to_s) >= margin * np.linalg.norm(t_to_s, axis=1)
     if reliable is not None:
         convex &= reliable[source] & reliable[target]
     keep = convex | (normal_angle < concavity_deg)
@@ -145,7 +148,8 @@ def merge_small(labels: np.ndarray, pairs: np.ndarray, sizes_of: np.ndarray, min
 
 def convexity_segments(points: np.ndarray, *, voxel: float, viewpoint: np.ndarray | None, up: np.ndarray,
                        concavity_deg: float = 10.0, smoothness: float = 0.5, normal_radius: float = 3.0,
-                       grazing_deg: float = 80.0, adjacency: float = 1.5, min_segment_points: int = 0) -> np.ndarray:
+                       grazing_deg: float = 80.0, adjacency: float = 1.5, min_segment_points: int = 0,
+                       convex_tolerance_deg: float = 6.0) -> np.ndarray:
     """(n,) segment label per point (``0..k-1``, numbered by first voxel) of the (n, 3) ``points``.
 
     Voxels of edge ``voxel`` are the patches (LCCP uses supervoxels); neighbours are voxels whose
@@ -166,7 +170,8 @@ def convexity_segments(points: np.ndarray, *, voxel: float, viewpoint: np.ndarra
         else:
             reliable = None
         keep = convex_edges(centroids, normals, pairs, concavity_deg=concavity_deg, smoothness=smoothness,
-                            voxel=voxel, seed=adjacency * voxel, reliable=reliable)
+                            voxel=voxel, seed=adjacency * voxel, reliable=reliable,
+                            convex_tolerance_deg=convex_tolerance_deg)
         joined = pairs[keep]
     else:
         joined = np.empty((0, 2), dtype=np.int64)

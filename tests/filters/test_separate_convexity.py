@@ -183,3 +183,23 @@ def test_sampled_ransac_finds_the_dominant_plane_the_same_way_every_time():
     assert inliers[:30000].mean() > 0.99 and inliers[30000:].mean() < 0.02
     again = module.fit_plane_sampled(points, 0.01, 1000, 0)
     assert np.array_equal(model, again[0]) and np.array_equal(inliers, again[1])
+
+
+def test_a_slightly_concave_connection_counts_as_convex_within_the_tolerance():
+    from symfilter.filters._segment import convexity_segments
+
+    up = np.array([0, 0, 1.0])
+    bend = np.radians(4.0)  # the normals turn towards each other by 4 degrees along the connection
+    normals = np.array([[np.sin(bend / 2), 0, np.cos(bend / 2)], [-np.sin(bend / 2), 0, np.cos(bend / 2)]])
+    centroids = np.array([[0.0, 0, 0], [0.1, 0, 0]])
+    kept = [convex_edges(centroids, normals, np.array([[0, 1]]), concavity_deg=2, smoothness=3, voxel=0.05,
+                         seed=0.1, convex_tolerance_deg=tolerance).tolist() for tolerance in (0.0, 6.0)]
+    assert kept == [[False], [True]]
+    # a trough bending by about 4 degrees per patch: one surface under the default tolerance only
+    angle = np.arange(-0.6, 0.6, 0.004)
+    u, y = np.meshgrid(angle, np.arange(0, 0.3, 0.004))
+    trough = np.c_[np.sin(u.ravel()), y.ravel(), 1.0 - np.cos(u.ravel())] * 0.8
+    labels = [convexity_segments(trough, voxel=0.06, viewpoint=np.array([0.0, 0.15, 3.0]), up=up,
+                                 concavity_deg=2.0, **tolerance)
+              for tolerance in ({"convex_tolerance_deg": 0.0}, {})]
+    assert labels[0].max() > 0 and labels[1].max() == 0
