@@ -10,6 +10,10 @@ separation alone (the file already read), one thread.
 
 The tuning/reporting split is by scene and fixed here: methods are tuned on the tuning half only,
 claims are made on the reporting half (which holds test0 and test33). Never change it.
+
+The four RealSense frames (``rgbd-realsense/*-depth.png``, 640x480, no labels) are timed only.
+``--phases`` re-runs the convexity methods with their voxel grid shifted by fractions of a patch, to
+show how much a score owes to where the grid happens to fall.
 """
 
 from __future__ import annotations
@@ -119,23 +123,58 @@ METHODS: dict[str, tuple[str, Callable[[], Callable]]] = {
 }
 
 
+def realsense_frames(data: Path = SHARED_SCANS) -> list[Scene]:
+    """The unlabelled 640x480 RealSense frames, timed only."""
+    return [Scene(path.name.removesuffix("-depth.png"), "realsense", "timing", str(path.relative_to(data)))
+            for path in sorted((data / "rgbd-realsense").glob("*-depth.png"))]
+
+
+def with_phase(phase: float, runner: Callable) -> Callable:
+    """``runner`` with the convexity split's voxel grid shifted by ``phase`` of a patch."""
+    import functools
+
+    from symfilter.filters import _segment
+
+    def shifted(cloud):
+        original = _segment.voxel_patches
+        _segment.voxel_patches = functools.partial(original, phase=phase)
+        try:
+            return runner(cloud)
+        finally:
+            _segment.voxel_patches = original
+
+    return shifted
+
+
 def run(methods: Sequence[str], halves: Sequence[str], data: Path = SHARED_SCANS,
-        report: Callable[[str], None] = print) -> dict[str, list[SceneScore]]:
-    """Score every method on every scene of ``halves``; scenes are read once."""
+        report: Callable[[str], None] = print, phases: Sequence[float] = (),
+        timing: bool = True) -> dict[str, list[SceneScore]]:
+    """Score every method on every scene of ``halves`` (and time it on the RealSense frames when
+    ``timing``); scenes are read once. Each of ``phases`` adds a method ``NAME@PHASE`` per convexity
+    method."""
     from symfilter.plugin.io import load_scan
 
-    chosen = [s for s in scenes() if s.half in halves]
+    chosen = [s for s in scenes() if s.half in halves] + (realsense_frames(data) if timing else [])
     runners = {name: METHODS[name][1]() for name in methods}
-    results: dict[str, list[SceneScore]] = {name: [] for name in methods}
+    for phase in phases:
+        for name in methods:
+            if "convexity" in name:
+                runners[f"{name}@{phase:g}"] = with_phase(phase, runners[name])
+    results: dict[str, list[SceneScore]] = {name: [] for name in runners}
     for scene in chosen:
         cloud = load_scan(data / scene.relative_path)
         cloud = cloud.with_attrs(point_id=np.arange(len(cloud), dtype=np.int64))
-        truth = true_objects(cloud.attrs["label"])
+        labelled = "label" in cloud.attrs
+        truth = true_objects(cloud.attrs["label"]) if labelled else None
         work = cloud.replace(attrs={"point_id": cloud.attrs["point_id"]})  # no ground truth inside the method
         for name, separate in runners.items():
             start = time.perf_counter()
             layers = separate(work)
             seconds = time.perf_counter() - start
+            if not labelled:
+                results[name].append(SceneScore(scene, [], 0, 0, seconds))
+                report(f"{scene.name:8s} {scene.half:9s} {name:10s} {seconds:.2f} s")
+                continue
             best, outputs, spurious = score_scene(truth, predicted_ids(layers, len(cloud)))
             score = SceneScore(scene, best, outputs, spurious, seconds)
             results[name].append(score)
@@ -166,6 +205,12 @@ def summary_rows(results: dict[str, list[SceneScore]]) -> list[dict]:
                                  spurious=sum(s.spurious for s in members),
                                  spurious_per_scene=sum(s.spurious for s in members) / len(members),
                                  median_seconds=statistics.median(s.seconds for s in members)))
+        frames = [s for s in scores if s.scene.half == "timing"]
+        if frames:
+            rows.append(dict(half="timing", method=name, group="realsense 640x480", scenes=len(frames), objects=0,
+                             mean_best_iou=float("nan"), missed=0, spurious=0, spurious_per_scene=0.0,
+                             median_seconds=statistics.median(s.seconds for s in frames),
+                             seconds=[round(s.seconds, 2) for s in frames]))
     return rows
 
 
@@ -173,11 +218,21 @@ def markdown(rows: list[dict]) -> str:
     lines = ["| half | method | scenes | objects | mean best-IoU | missed | spurious (per scene) | s/frame (median) |",
              "|---|---|---|---|---|---|---|---|"]
     for r in rows:
+        if r["half"] == "timing":
+            lines.append(f"| {r['half']} | {r['method']} · {r['group']} | {r['scenes']} | – | – | – | – | "
+                         f"{r['median_seconds']:.2f} ({', '.join(f'{t:.2f}' for t in r['seconds'])}) |")
+            continue
         lines.append(f"| {r['half']} | {r['method']} · {r['group']} | {r['scenes']} | {r['objects']} | "
                      f"{r['mean_best_iou']:.3f} | {r['missed']} | {r['spurious']} ({r['spurious_per_scene']:.2f}) | "
                      f"{r['median_seconds']:.2f} |")
     legend = "\n".join(f"- `{name}`: {description}" for name, (description, _) in METHODS.items())
-    return "\n".join(lines) + "\n\n" + legend + "\n"
+    legend += ("\n- `NAME@PHASE`: NAME with its voxel grid shifted by PHASE of a patch (``--phases``)"
+               if any("@" in r["method"] for r in rows) else "")
+    load = os.getloadavg() if hasattr(os, "getloadavg") else None
+    note = (f"\nSeconds: separation alone, wall clock, OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS')}, "
+            f"{os.cpu_count()} cores, load average at the end {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} "
+            "(1 / 5 / 15 min).\n" if load else "")
+    return "\n".join(lines) + "\n\n" + legend + "\n" + note
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -186,12 +241,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--half", choices=("tuning", "reporting", "both"), default="both")
     p.add_argument("--data", type=Path, default=SHARED_SCANS, help="the real-scans folder")
     p.add_argument("--out", type=Path, default=HERE / "separation.md", help="markdown table to write")
+    p.add_argument("--phases", nargs="*", type=float, default=[],
+                   help="also run the convexity methods with the voxel grid shifted by these fractions of a patch")
+    p.add_argument("--no-timing", dest="timing", action="store_false", help="skip the RealSense frames")
     args = p.parse_args(argv)
     if not (args.data / "mosd-learn").is_dir():
         print(f"skipped: {args.data / 'mosd-learn'} is absent", file=sys.stderr)
         return 0
     halves = ("tuning", "reporting") if args.half == "both" else (args.half,)
-    text = markdown(summary_rows(run(args.methods, halves, args.data)))
+    text = markdown(summary_rows(run(args.methods, halves, args.data, phases=args.phases, timing=args.timing)))
     args.out.write_text(text)
     print(text)
     print(f"wrote {args.out}")

@@ -34,13 +34,15 @@ def row_ids(rows: np.ndarray) -> np.ndarray:
     return np.unique(key, return_inverse=True)[1].reshape(-1)
 
 
-def voxel_patches(points: np.ndarray, size: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Group points by a voxel grid of edge ``size``.
+def voxel_patches(points: np.ndarray, size: float, phase: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Group points by a voxel grid of edge ``size``, its cells starting at the points' minimum less
+    ``phase`` (a fraction of ``size``; ``python -m benchmarks.separation --phases`` measures how much
+    the results depend on where the grid falls).
 
     Returns the (n,) voxel of every point, the (v, 3) centroids and the (v,) point counts; voxels are
     numbered in the lexicographic order of their grid cells (deterministic).
     """
-    voxel = row_ids(np.floor((points - points.min(axis=0)) / size).astype(np.int64))
+    voxel = row_ids(np.floor((points - points.min(axis=0)) / size + phase).astype(np.int64))
     counts = np.bincount(voxel)
     centroids = np.stack([np.bincount(voxel, points[:, axis]) for axis in range(3)], axis=1) / counts[:, None]
     return voxel, centroids, counts

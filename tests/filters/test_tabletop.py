@@ -64,3 +64,14 @@ def test_a_frame_without_objects_on_a_table_says_so_in_one_line(tmp_path, kind, 
     said = [line for line in done.stderr.splitlines() if line.startswith("separate:")]
     assert len(said) == 1 and words in said[0] and "scene" in said[0]
     assert len(written) == len(points)  # the scene as-is
+
+
+def test_the_benchmark_can_shift_the_voxel_grid_and_puts_it_back():
+    from symfilter.filters import _segment
+
+    points = np.random.default_rng(0).uniform(0, 1, (500, 3))
+    original = _segment.voxel_patches
+    seen = separation.with_phase(0.5, lambda cloud: _segment.voxel_patches(cloud, 0.3)[0])(points)
+    assert _segment.voxel_patches is original
+    assert not np.array_equal(seen, original(points, 0.3)[0])
+    assert np.array_equal(seen, original(points, 0.3, phase=0.5)[0])
