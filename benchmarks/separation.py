@@ -118,8 +118,8 @@ def separate_with(**options) -> Callable:
 #: settings of samples/chains/scene-kinect.mlx.
 METHODS: dict[str, tuple[str, Callable[[], Callable]]] = {
     "baseline": ("separate, plane + Euclidean clusters (defaults = scene-kinect.mlx)", lambda: separate_with()),
-    "convexity": ("separate split=convexity, min_cluster_size=300 (tabletop.mlx)",
-                  lambda: separate_with(split="convexity", min_cluster_size=300)),
+    "convexity": ("separate split=convexity, min_cluster_size=220 (tabletop.mlx)",
+                  lambda: separate_with(split="convexity", min_cluster_size=220)),
 }
 
 

@@ -27,7 +27,7 @@ def thesis_stages(mirror: dict) -> list:
 
 
 #: separate's settings for real tabletop frames, chosen on the tuning half of benchmarks/separation.py
-TABLETOP = dict(split="convexity", min_cluster_size=300)
+TABLETOP = dict(split="convexity", min_cluster_size=220)
 
 IMPROVED = dict(score="visibility", max_free_space=0.02, plane_bisectors=True, refine_planes=True, mirror_source="input",
                 output_voxel_factor=0.0)

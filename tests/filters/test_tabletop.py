@@ -43,6 +43,17 @@ def test_tabletop_separates_test0_and_test33(shared_data, scene, objects, least_
     assert np.count_nonzero(truth[support.attrs["point_id"]] >= 0) < 0.02 * np.count_nonzero(truth >= 0)
 
 
+
+def test_tabletop_finds_the_inner_bottom_of_the_pot_in_learn38(shared_data):
+    # a tuning-half scene: the pot's inner bottom (mOSD part 52, 1967 points) came out joined to the inner
+    # wall (best IoU 0.22) while min_cluster_size was 300
+    cloud = load_scan(shared_data / "real-scans" / "mosd-learn" / "learn38.pcd")
+    truth = separation.true_objects(cloud.attrs["label"])
+    layers = run_chain(cloud.replace(attrs={"point_id": np.arange(len(cloud))}))
+    best, _, _ = separation.score_scene(truth, separation.predicted_ids(layers, len(cloud)))
+    parts = np.unique(truth[truth >= 0]).tolist()
+    assert best[parts.index(52)] > 0.8 and min(best) > 0.5
+
 def _run_cli(tmp_path: Path, cloud: Cloud) -> tuple[subprocess.CompletedProcess, Cloud]:
     scan = tmp_path / "scene.ply"
     save_ply(cloud, scan)
