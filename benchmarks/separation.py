@@ -65,6 +65,7 @@ class SceneScore:
     outputs: int
     spurious: int
     seconds: float
+    cpu_seconds: float = float("nan")
 
     @property
     def missed(self) -> int:
@@ -168,18 +169,18 @@ def run(methods: Sequence[str], halves: Sequence[str], data: Path = SHARED_SCANS
         truth = true_objects(cloud.attrs["label"]) if labelled else None
         work = cloud.replace(attrs={"point_id": cloud.attrs["point_id"]})  # no ground truth inside the method
         for name, separate in runners.items():
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.process_time()
             layers = separate(work)
-            seconds = time.perf_counter() - start
+            seconds, cpu = time.perf_counter() - start, time.process_time() - start_cpu
             if not labelled:
-                results[name].append(SceneScore(scene, [], 0, 0, seconds))
-                report(f"{scene.name:8s} {scene.half:9s} {name:10s} {seconds:.2f} s")
+                results[name].append(SceneScore(scene, [], 0, 0, seconds, cpu))
+                report(f"{scene.name:8s} {scene.half:9s} {name:10s} {seconds:.2f} s (cpu {cpu:.2f} s)")
                 continue
             best, outputs, spurious = score_scene(truth, predicted_ids(layers, len(cloud)))
-            score = SceneScore(scene, best, outputs, spurious, seconds)
+            score = SceneScore(scene, best, outputs, spurious, seconds, cpu)
             results[name].append(score)
             report(f"{scene.name:8s} {scene.half:9s} {name:10s} mean best-IoU {np.mean(best):.3f} "
-                   f"missed {score.missed}/{len(best)} spurious {spurious} {seconds:.2f} s")
+                   f"missed {score.missed}/{len(best)} spurious {spurious} {seconds:.2f} s (cpu {cpu:.2f} s)")
     return results
 
 
@@ -204,32 +205,36 @@ def summary_rows(results: dict[str, list[SceneScore]]) -> list[dict]:
                                  missed=sum(s.missed for s in members),
                                  spurious=sum(s.spurious for s in members),
                                  spurious_per_scene=sum(s.spurious for s in members) / len(members),
-                                 median_seconds=statistics.median(s.seconds for s in members)))
+                                 median_seconds=statistics.median(s.seconds for s in members),
+                                 median_cpu_seconds=statistics.median(s.cpu_seconds for s in members)))
         frames = [s for s in scores if s.scene.half == "timing"]
         if frames:
             rows.append(dict(half="timing", method=name, group="realsense 640x480", scenes=len(frames), objects=0,
                              mean_best_iou=float("nan"), missed=0, spurious=0, spurious_per_scene=0.0,
                              median_seconds=statistics.median(s.seconds for s in frames),
+                             median_cpu_seconds=statistics.median(s.cpu_seconds for s in frames),
                              seconds=[round(s.seconds, 2) for s in frames]))
     return rows
 
 
 def markdown(rows: list[dict]) -> str:
-    lines = ["| half | method | scenes | objects | mean best-IoU | missed | spurious (per scene) | s/frame (median) |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = ["| half | method | scenes | objects | mean best-IoU | missed | spurious (per scene) "
+             "| s/frame (median, wall) | CPU s/frame (median) |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if r["half"] == "timing":
             lines.append(f"| {r['half']} | {r['method']} · {r['group']} | {r['scenes']} | – | – | – | – | "
-                         f"{r['median_seconds']:.2f} ({', '.join(f'{t:.2f}' for t in r['seconds'])}) |")
+                         f"{r['median_seconds']:.2f} ({', '.join(f'{t:.2f}' for t in r['seconds'])}) | "
+                         f"{r['median_cpu_seconds']:.2f} |")
             continue
         lines.append(f"| {r['half']} | {r['method']} · {r['group']} | {r['scenes']} | {r['objects']} | "
                      f"{r['mean_best_iou']:.3f} | {r['missed']} | {r['spurious']} ({r['spurious_per_scene']:.2f}) | "
-                     f"{r['median_seconds']:.2f} |")
+                     f"{r['median_seconds']:.2f} | {r['median_cpu_seconds']:.2f} |")
     legend = "\n".join(f"- `{name}`: {description}" for name, (description, _) in METHODS.items())
     legend += ("\n- `NAME@PHASE`: NAME with its voxel grid shifted by PHASE of a patch (``--phases``)"
                if any("@" in r["method"] for r in rows) else "")
     load = os.getloadavg() if hasattr(os, "getloadavg") else None
-    note = (f"\nSeconds: separation alone, wall clock, OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS')}, "
+    note = (f"\nSeconds: separation alone, one call per frame, wall clock and CPU time of the process, OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS')}, "
             f"{os.cpu_count()} cores, load average at the end {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} "
             "(1 / 5 / 15 min).\n" if load else "")
     return "\n".join(lines) + "\n\n" + legend + "\n" + note

@@ -48,14 +48,16 @@ def flat_clusters(flat: np.ndarray, tolerance: float, max_cells: int = 2**24) ->
     frame: 0.09 s -> 0.03 s, the same benchmark scores). None when the grid would exceed ``max_cells``."""
     from scipy import ndimage
 
-    cells = np.floor((flat - flat.min(axis=0)) / (0.5 * tolerance)).astype(np.int64)
-    shape = cells.max(axis=0) + 1
+    # column by column: numpy reduces an (n, 2) array along axis 0 several times slower
+    rows, cols = (np.floor((flat[:, axis] - flat[:, axis].min()) / (0.5 * tolerance)).astype(np.int64)
+                  for axis in range(2))
+    shape = (int(rows.max()) + 1, int(cols.max()) + 1)
     if float(shape[0]) * float(shape[1]) > max_cells:
         return None
-    occupied = np.zeros(tuple(shape), dtype=bool)
-    occupied[cells[:, 0], cells[:, 1]] = True
+    occupied = np.zeros(shape, dtype=bool)
+    occupied[rows, cols] = True
     grid, _ = ndimage.label(occupied, structure=np.ones((3, 3), dtype=bool))
-    return grid[cells[:, 0], cells[:, 1]] - 1
+    return grid[rows, cols] - 1
 
 
 def is_degenerate(points: np.ndarray, tolerance: float) -> str | None:
@@ -412,7 +414,8 @@ def _reattach_islands(points: np.ndarray, on_plane: np.ndarray, index: np.ndarra
     if len(band) < 2 or not len(owners):
         return 0
     first, second = perpendicular_basis(plane[:3])
-    parts = flat_clusters(np.c_[points[band] @ first, points[band] @ second], gap, max_cells)
+    on_band = points[band]
+    parts = flat_clusters(np.c_[on_band @ first, on_band @ second], gap, max_cells)
     if parts is None:  # a huge sparse plane: cluster the points in 3-D instead
         parts = euclidean_clusters(points[band], gap, cells_per_tolerance=2)
     sizes = np.bincount(parts)
@@ -454,15 +457,16 @@ def _reattach(points: np.ndarray, signed: np.ndarray, on_plane: np.ndarray, inde
     sample = points[owners[:: max(1, len(owners) // 2000)]]
     spacing = float(np.median(cKDTree(sample).query(sample, k=2)[0][:, 1])) if len(sample) > 1 else tolerance
     cell = max(2.0 * spacing, 1e-12)  # the outline on a grid of about the objects' point spacing
-    flat = np.floor(np.c_[points @ first, points @ second] / cell).astype(np.int64)
-    low = flat.min(axis=0)
-    shape = flat.max(axis=0) - low + 1
+    involved = points[np.r_[owners, candidates]]  # only these need a cell (not the whole frame)
+    flat = np.floor(np.c_[involved @ first, involved @ second] / cell).astype(np.int64)
+    low = np.array([flat[:, 0].min(), flat[:, 1].min()])
+    shape = np.array([flat[:, 0].max(), flat[:, 1].max()]) - low + 1
     keys = lambda ij: (ij[:, 0] - low[0]) * shape[1] + (ij[:, 1] - low[1])  # noqa: E731
-    owner_keys, first_owner = np.unique(keys(flat[owners]), return_index=True)
+    owner_keys, first_owner = np.unique(keys(flat[:len(owners)]), return_index=True)
     best = np.full(len(candidates), -1, dtype=np.int64)
     for di in (-1, 0, 1):  # the outline, grown by one cell
         for dj in (-1, 0, 1):
-            shifted = flat[candidates] + (di, dj)
+            shifted = flat[len(owners):] + (di, dj)
             inside = np.all((shifted >= low) & (shifted < low + shape), axis=1)
             at = np.searchsorted(owner_keys, keys(shifted))
             at = np.minimum(at, len(owner_keys) - 1)
