@@ -242,12 +242,15 @@ def separate(
 
     ``split="convexity"`` tells apart objects that touch or stand on each other, after the
     object-centred LCCP (Stein et al., "Object Partitioning using Local Convexity", CVPR 2014; PCL's
-    ``LCCPSegmentation``). The RANSAC band is narrowed to the table's own noise (4 robust sigmas of
-    the residuals over the squared range from the camera, as depth noise grows) and the plane re-fitted
-    at that width; only points above it and over the table's outline (convex hull) count. They are
-    grouped into voxel patches of ``patch_spacings`` median point spacings (scale-free), each with the
-    normal of its own points, and neighbouring patches stay joined when their connection is convex,
-    or concave by less than ``concavity_deg``, and passes LCCP's sanity and smoothness tests;
+    ``LCCPSegmentation``). Its plane comes from :func:`fit_plane_sampled` (seeded numpy RANSAC on
+    strided samples, stopping at 0.99 confidence as PCL's does). The RANSAC band is narrowed to the
+    table's own noise (4 robust sigmas of the residuals over the squared range from the camera, as depth
+    noise grows) and the plane re-fitted at that width; only points above it and over the table's
+    outline (convex hull) count. They are grouped into voxel patches of ``patch_spacings`` median point
+    spacings (scale-free), each with the normal of its own points, and neighbouring patches stay joined
+    when their connection is convex (normals turning towards each other by less than 6 degrees along it
+    still count: noise), or concave by less than ``concavity_deg``, and passes LCCP's sanity and
+    smoothness tests;
     segments lighter than ``min_cluster_size`` join their heaviest neighbour. Pieces of the table band
     cut off from the table by a patch edge (the inner bottom of a pot) go to the nearest object.
     Hand-written on numpy and scipy because PCL has no maintained Python binding;
