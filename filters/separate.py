@@ -40,6 +40,26 @@ def euclidean_clusters(points: np.ndarray, tolerance: float, cells_per_tolerance
     return connected_components(graph, directed=False)[1][cell]
 
 
+def flat_clusters(flat: np.ndarray, tolerance: float, max_cells: int = 2**24) -> np.ndarray | None:
+    """(n,) labels of the 8-connected components of the occupancy of (n, 2) points on a grid of
+    ``tolerance / 2``: points in touching cells join (at most 1.5 ``tolerance`` apart), an empty cell
+    parts them (a gap of half a ``tolerance`` or more). A stand-in for :func:`euclidean_clusters` where
+    the points are dense, as a table is: ndimage on the grid, no KD-tree (the band of a 640x480 RealSense
+    frame: 0.09 s -> 0.03 s, the same benchmark scores). None when the grid would exceed ``max_cells``."""
+    from scipy import ndimage
+
+    # column by column: numpy reduces an (n, 2) array along axis 0 several times slower
+    rows, cols = (np.floor((flat[:, axis] - flat[:, axis].min()) / (0.5 * tolerance)).astype(np.int64)
+                  for axis in range(2))
+    shape = (int(rows.max()) + 1, int(cols.max()) + 1)
+    if float(shape[0]) * float(shape[1]) > max_cells:
+        return None
+    occupied = np.zeros(shape, dtype=bool)
+    occupied[rows, cols] = True
+    grid, _ = ndimage.label(occupied, structure=np.ones((3, 3), dtype=bool))
+    return grid[rows, cols] - 1
+
+
 def is_degenerate(points: np.ndarray, tolerance: float) -> str | None:
     """Why ``points`` cannot hold a plane (fewer than 3, coincident, collinear), or None."""
     if len(points) < 3:
@@ -57,7 +77,7 @@ def fit_plane(points: np.ndarray, distance: float, iterations: int, seed: int,
     """RANSAC plane ``[a, b, c, d]`` (unit normal, ``n·x + d = 0``) and the inlier mask.
 
     Seeded numpy RANSAC (Fischler & Bolles, CACM 24(6), 1981), kept for ``split="distance"`` so that
-    its planes stay as recorded (:func:`fit_plane_open3d` is the faster one). All hypotheses are
+    its planes stay as recorded (:func:`fit_plane_sampled` is the faster one). All hypotheses are
     drawn at once, scored on a seeded sample of at most ``max_scored`` points, and the best is
     refined by least squares on its inliers (as PCL's ``optimizeModelCoefficients``), robustly.
     """
@@ -82,22 +102,50 @@ def fit_plane(points: np.ndarray, distance: float, iterations: int, seed: int,
     return _refined(points, np.append(normals[best], offsets[best]), distance)
 
 
-def fit_plane_open3d(points: np.ndarray, distance: float, iterations: int, seed: int,
-                     max_sampled: int = 20000) -> tuple[np.ndarray, np.ndarray]:
-    """As :func:`fit_plane`, with open3d's ``segment_plane`` on an evenly strided sample of at most
-    ``max_sampled`` points (C++, about 10x faster here); repeatable under ``o3d.utility.random.seed``
-    (checked in MESHLAB-FACTS.md), then refined on all points in the same way."""
-    import open3d as o3d
+def fit_plane_sampled(points: np.ndarray, distance: float, iterations: int, seed: int,
+                      max_sampled: int = 20000, max_scored: int = 4000, max_refined: int = 50000,
+                      confidence: float = 0.99, block: int = 32) -> tuple[np.ndarray, np.ndarray]:
+    """As :func:`fit_plane`, on evenly strided samples: hypotheses from at most ``max_sampled`` points,
+    scored on at most ``max_scored`` of them, the best refined (as :func:`_refined`, from the 3 x 3
+    covariance) on at most ``max_refined``; the inlier mask is then taken over all points.
 
-    sample = points[:: max(1, -(-len(points) // max_sampled))]
+    At most ``iterations`` hypotheses, scored ``block`` at a time, stopping once ``confidence`` says
+    none better is likely: ``log(1 - confidence) / log(1 - w**3)`` hypotheses for the best inlier share
+    ``w`` so far (Hartley & Zisserman, section 4.7.1; PCL's ``RandomSampleConsensus`` with its default
+    probability 0.99). Seeded numpy only, so the same input gives the same plane in every call (open3d's
+    ``segment_plane`` under ``o3d.utility.random.seed`` did not: learn26 got another plane in the third
+    of four calls in one process).
+    """
+    n = len(points)
+    sample = points[:: max(1, -(-n // max_sampled))]
     if len(sample) < 3:
-        return np.zeros(4), np.zeros(len(points), dtype=bool)
-    o3d.utility.random.seed(seed)
-    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(sample))
-    model = np.asarray(cloud.segment_plane(distance, 3, iterations)[0], dtype=np.float64)
-    if not np.isfinite(model).all() or np.linalg.norm(model[:3]) == 0:
-        return np.zeros(4), np.zeros(len(points), dtype=bool)
-    return _refined(points, model / np.linalg.norm(model[:3]), distance, exact=False)
+        return np.zeros(4), np.zeros(n, dtype=bool)
+    rng = np.random.default_rng(seed)
+    triples = sample[rng.integers(len(sample), size=(iterations, 3))]
+    normals = np.cross(triples[:, 1] - triples[:, 0], triples[:, 2] - triples[:, 0])
+    lengths = np.linalg.norm(normals, axis=1)
+    valid = lengths > 1e-12 * max(float(np.ptp(sample, axis=0).max()), 1e-300) ** 2
+    if not valid.any():
+        return np.zeros(4), np.zeros(n, dtype=bool)
+    normals = normals[valid] / lengths[valid, None]
+    offsets = -np.einsum("ij,ij->i", normals, triples[valid, 0])
+    scored = sample[:: max(1, -(-len(sample) // max_scored))]
+    best, best_count, needed, start = 0, -1, float(len(normals)), 0
+    while start < min(needed, len(normals)):
+        stop = start + block
+        counts = np.count_nonzero(np.abs(scored @ normals[start:stop].T + offsets[start:stop]) <= distance, axis=0)
+        top = int(np.argmax(counts))
+        if counts[top] > best_count:
+            best, best_count = start + top, int(counts[top])
+            share = best_count / len(scored)
+            if share >= 1.0:
+                break
+            if share > 0.0:
+                needed = np.log(1.0 - confidence) / np.log1p(-share**3)
+        start = stop
+    model = np.append(normals[best], offsets[best])
+    model, _ = _refined(points[:: max(1, -(-n // max_refined))], model, distance, exact=False)
+    return model, np.abs(points @ model[:3] + model[3]) <= distance
 
 
 def _refined(points: np.ndarray, model: np.ndarray, distance: float,
@@ -194,12 +242,15 @@ def separate(
 
     ``split="convexity"`` tells apart objects that touch or stand on each other, after the
     object-centred LCCP (Stein et al., "Object Partitioning using Local Convexity", CVPR 2014; PCL's
-    ``LCCPSegmentation``). The RANSAC band is narrowed to the table's own noise (4 robust sigmas of
-    the residuals over the squared range from the camera, as depth noise grows) and the plane re-fitted
-    at that width; only points above it and over the table's outline (convex hull) count. They are
-    grouped into voxel patches of ``patch_spacings`` median point spacings (scale-free), each with the
-    normal of its own points, and neighbouring patches stay joined when their connection is convex,
-    or concave by less than ``concavity_deg``, and passes LCCP's sanity and smoothness tests;
+    ``LCCPSegmentation``). Its plane comes from :func:`fit_plane_sampled` (seeded numpy RANSAC on
+    strided samples, stopping at 0.99 confidence as PCL's does). The RANSAC band is narrowed to the
+    table's own noise (4 robust sigmas of the residuals over the squared range from the camera, as depth
+    noise grows) and the plane re-fitted at that width; only points above it and over the table's
+    outline (convex hull) count. They are grouped into voxel patches of ``patch_spacings`` median point
+    spacings (scale-free), each with the normal of its own points, and neighbouring patches stay joined
+    when their connection is convex (normals turning towards each other by less than 6 degrees along it
+    still count: noise), or concave by less than ``concavity_deg``, and passes LCCP's sanity and
+    smoothness tests;
     segments lighter than ``min_cluster_size`` join their heaviest neighbour. Pieces of the table band
     cut off from the table by a patch edge (the inner bottom of a pot) go to the nearest object.
     Hand-written on numpy and scipy because PCL has no maintained Python binding;
@@ -218,11 +269,13 @@ def separate(
     [0.0, 0.0, 1.0, 0.0]
     """
     points = cloud.points
-    diagonal = cloud.bbox_diagonal
-    problem = is_degenerate(points, 1e-12 * max(diagonal, 1.0))
+    # a degenerate scene is degenerate in any sample; a large one is judged on an evenly strided sample
+    probe = points[:: max(1, len(points) // 20000)] if split == "convexity" else points
+    diagonal = float(np.linalg.norm(np.ptp(probe, axis=0))) if len(probe) else 0.0
+    problem = is_degenerate(probe, 1e-12 * max(diagonal, 1.0))
     if problem is not None:
         return _left_whole(cloud, {"points": len(cloud)}, f"{problem}; nothing separated")
-    ransac = fit_plane_open3d if split == "convexity" else fit_plane
+    ransac = fit_plane_sampled if split == "convexity" else fit_plane
     plane, on_plane = ransac(points, plane_distance, iterations, seed)
     inliers = int(on_plane.sum())
     if inliers < max(3, min_plane_fraction * len(cloud)):
@@ -283,7 +336,7 @@ def separate(
     index[rest] = rank[labels]
     regained = _reattach(points, signed, on_plane, index, plane, cluster_tolerance, plane_distance)
     if split == "convexity":
-        regained += _reattach_islands(points, on_plane, index, patch_edge)
+        regained += _reattach_islands(points, on_plane, index, plane, patch_edge)
     on_plane &= index < 0
     report["regained_from_plane"] = regained
     report["sizes"] = np.bincount(index[index >= 0], minlength=len(kept)).tolist()
@@ -317,7 +370,7 @@ def _fit_table(points: np.ndarray, plane: np.ndarray, on_plane: np.ndarray, grow
                        1e-3 * distance), band)
         inside = np.abs(signed) <= band * growth
     slab = np.flatnonzero(on_plane)
-    refined, thin = fit_plane_open3d(points[slab], band * float(np.median(growth[slab])), iterations, seed)
+    refined, thin = fit_plane_sampled(points[slab], band * float(np.median(growth[slab])), iterations, seed)
     if thin.sum() >= 0.5 * len(slab):
         refined = refined if refined[:3] @ plane[:3] >= 0 else -refined
         plane = refined + 0.0
@@ -353,16 +406,21 @@ def _convex_objects(points: np.ndarray, viewpoint: np.ndarray | None, plane: np.
     return row_ids(np.c_[clusters, segments])
 
 
-def _reattach_islands(points: np.ndarray, on_plane: np.ndarray, index: np.ndarray, gap: float) -> int:
-    """Give table-band points cut off from the table by more than ``gap`` (an island: the inner bottom
-    of a pot, walled off by the pot) to the object nearest to the island, when one lies within two
-    gaps. The table is the band's largest piece. ``index`` (n,) is updated in place; returns how many
-    points were given back."""
+def _reattach_islands(points: np.ndarray, on_plane: np.ndarray, index: np.ndarray, plane: np.ndarray,
+                      gap: float, max_cells: int = 2**24) -> int:
+    """Give table-band points cut off from the table by more than about ``gap`` (an island: the inner
+    bottom of a pot, walled off by the pot) to the object nearest to the island, when one lies within
+    two gaps. The table is the band's largest piece (:func:`flat_clusters` of the band on the plane).
+    ``index`` (n,) is updated in place; returns how many points were given back."""
     band = np.flatnonzero(on_plane & (index < 0))
     owners = np.flatnonzero(index >= 0)
     if len(band) < 2 or not len(owners):
         return 0
-    parts = euclidean_clusters(points[band], gap, cells_per_tolerance=2)
+    first, second = perpendicular_basis(plane[:3])
+    on_band = points[band]
+    parts = flat_clusters(np.c_[on_band @ first, on_band @ second], gap, max_cells)
+    if parts is None:  # a huge sparse plane: cluster the points in 3-D instead
+        parts = euclidean_clusters(points[band], gap, cells_per_tolerance=2)
     sizes = np.bincount(parts)
     island = parts != np.argmax(sizes)
     if not island.any():
@@ -375,9 +433,10 @@ def _reattach_islands(points: np.ndarray, on_plane: np.ndarray, index: np.ndarra
         return 0
     island_of = parts[island]
     order = np.lexsort((distance, island_of))
-    first = order[np.r_[True, island_of[order][1:] != island_of[order][:-1]]]
+    first_of = order[np.r_[True, island_of[order][1:] != island_of[order][:-1]]]
     owner_of = np.full(count, -1)
-    owner_of[island_of[first]] = np.where(reached[first], index[owners[np.minimum(nearest[first], len(owners) - 1)]], -1)
+    owner_of[island_of[first_of]] = np.where(reached[first_of],
+                                             index[owners[np.minimum(nearest[first_of], len(owners) - 1)]], -1)
     given = owner_of[island_of]
     index[band[island][given >= 0]] = given[given >= 0]
     return int((given >= 0).sum())
@@ -401,15 +460,16 @@ def _reattach(points: np.ndarray, signed: np.ndarray, on_plane: np.ndarray, inde
     sample = points[owners[:: max(1, len(owners) // 2000)]]
     spacing = float(np.median(cKDTree(sample).query(sample, k=2)[0][:, 1])) if len(sample) > 1 else tolerance
     cell = max(2.0 * spacing, 1e-12)  # the outline on a grid of about the objects' point spacing
-    flat = np.floor(np.c_[points @ first, points @ second] / cell).astype(np.int64)
-    low = flat.min(axis=0)
-    shape = flat.max(axis=0) - low + 1
+    involved = points[np.r_[owners, candidates]]  # only these need a cell (not the whole frame)
+    flat = np.floor(np.c_[involved @ first, involved @ second] / cell).astype(np.int64)
+    low = np.array([flat[:, 0].min(), flat[:, 1].min()])
+    shape = np.array([flat[:, 0].max(), flat[:, 1].max()]) - low + 1
     keys = lambda ij: (ij[:, 0] - low[0]) * shape[1] + (ij[:, 1] - low[1])  # noqa: E731
-    owner_keys, first_owner = np.unique(keys(flat[owners]), return_index=True)
+    owner_keys, first_owner = np.unique(keys(flat[:len(owners)]), return_index=True)
     best = np.full(len(candidates), -1, dtype=np.int64)
     for di in (-1, 0, 1):  # the outline, grown by one cell
         for dj in (-1, 0, 1):
-            shifted = flat[candidates] + (di, dj)
+            shifted = flat[len(owners):] + (di, dj)
             inside = np.all((shifted >= low) & (shifted < low + shape), axis=1)
             at = np.searchsorted(owner_keys, keys(shifted))
             at = np.minimum(at, len(owner_keys) - 1)

@@ -132,3 +132,74 @@ def test_the_inner_bottom_of_a_pot_at_table_height_goes_with_the_pot():
     # a concave crease parts the inner bottom from the wall (mOSD labels it a part of its own): one object
     inner = max(objects, key=lambda layer: np.count_nonzero(layer.attrs["part"] == 1))
     assert np.count_nonzero(inner.attrs["part"] == 1) > 0.9 * len(bottom)
+
+
+
+def test_the_support_plane_is_the_same_in_every_call_of_a_process(shared_data):
+    # open3d's seeded segment_plane gave another plane after some calls in a process than in the first
+    # ones (learn26: the third of four calls), and the object layers changed with it
+    import subprocess
+    import sys
+
+    code = ("import sys\n"
+            "from symfilter.filters import separate\n"
+            "from symfilter.plugin.io import load_scan\n"
+            "cloud = load_scan(sys.argv[1])\n"
+            "runs = [separate(cloud, split='convexity', min_cluster_size=300) for _ in range(4)]\n"
+            "planes = [layers[0].meta['support_plane'] for layers in runs]\n"
+            "sizes = [[len(layer) for layer in layers] for layers in runs]\n"
+            "print(all(p == planes[0] for p in planes), all(s == sizes[0] for s in sizes))\n")
+    scan = shared_data / "real-scans" / "mosd-learn" / "learn26.pcd"
+    done = subprocess.run([sys.executable, "-c", code, str(scan)], capture_output=True, text=True, timeout=300)
+    assert done.stdout.split() == ["True", "True"], done.stdout + done.stderr
+
+
+def test_flat_clusters_part_what_a_gap_parts_and_join_dense_points():
+    import sys
+
+    module = sys.modules["symfilter.filters.separate"]
+    u, v = np.meshgrid(np.arange(0, 1, 0.01), np.arange(0, 1, 0.01))
+    flat = np.c_[u.ravel(), v.ravel()]
+    ring = np.hypot(*(flat - 0.5).T)
+    flat = flat[(ring < 0.2) | (ring > 0.3)]  # a disc inside a wider ring of empty table
+    labels = module.flat_clusters(flat, 0.05)
+    exact = module.euclidean_clusters(np.c_[flat, np.zeros(len(flat))], 0.05, cells_per_tolerance=2)
+    assert len(np.unique(labels)) == len(np.unique(exact)) == 2
+    assert len(np.unique(np.c_[labels, exact], axis=0)) == 2  # the same partition
+    assert module.flat_clusters(flat, 0.2).max() == 0  # the gap of 0.1 is less than 0.2
+    assert module.flat_clusters(flat * 1e4, 0.05, max_cells=1000) is None
+
+
+def test_sampled_ransac_finds_the_dominant_plane_the_same_way_every_time():
+    import sys
+
+    module = sys.modules["symfilter.filters.separate"]
+    rng = np.random.default_rng(5)
+    plane = np.c_[rng.uniform(-1, 1, (30000, 2)), rng.normal(0, 0.002, 30000)]
+    clutter = rng.uniform(-1, 1, (10000, 3))
+    points = np.r_[plane, clutter]
+    model, inliers = module.fit_plane_sampled(points, 0.01, 1000, 0)
+    assert abs(model[2]) > 0.9999 and abs(model[3]) < 1e-3
+    assert inliers[:30000].mean() > 0.99 and inliers[30000:].mean() < 0.02
+    again = module.fit_plane_sampled(points, 0.01, 1000, 0)
+    assert np.array_equal(model, again[0]) and np.array_equal(inliers, again[1])
+
+
+def test_a_slightly_concave_connection_counts_as_convex_within_the_tolerance():
+    from symfilter.filters._segment import convexity_segments
+
+    up = np.array([0, 0, 1.0])
+    bend = np.radians(4.0)  # the normals turn towards each other by 4 degrees along the connection
+    normals = np.array([[np.sin(bend / 2), 0, np.cos(bend / 2)], [-np.sin(bend / 2), 0, np.cos(bend / 2)]])
+    centroids = np.array([[0.0, 0, 0], [0.1, 0, 0]])
+    kept = [convex_edges(centroids, normals, np.array([[0, 1]]), concavity_deg=2, smoothness=3, voxel=0.05,
+                         seed=0.1, convex_tolerance_deg=tolerance).tolist() for tolerance in (0.0, 6.0)]
+    assert kept == [[False], [True]]
+    # a trough bending by about 4 degrees per patch: one surface under the default tolerance only
+    angle = np.arange(-0.6, 0.6, 0.004)
+    u, y = np.meshgrid(angle, np.arange(0, 0.3, 0.004))
+    trough = np.c_[np.sin(u.ravel()), y.ravel(), 1.0 - np.cos(u.ravel())] * 0.8
+    labels = [convexity_segments(trough, voxel=0.06, viewpoint=np.array([0.0, 0.15, 3.0]), up=up,
+                                 concavity_deg=2.0, **tolerance)
+              for tolerance in ({"convex_tolerance_deg": 0.0}, {})]
+    assert labels[0].max() > 0 and labels[1].max() == 0

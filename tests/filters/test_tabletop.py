@@ -43,6 +43,17 @@ def test_tabletop_separates_test0_and_test33(shared_data, scene, objects, least_
     assert np.count_nonzero(truth[support.attrs["point_id"]] >= 0) < 0.02 * np.count_nonzero(truth >= 0)
 
 
+
+def test_tabletop_finds_the_inner_bottom_of_the_pot_in_learn38(shared_data):
+    # a tuning-half scene: the pot's inner bottom (mOSD part 52, 1967 points) came out joined to the inner
+    # wall (best IoU 0.22) while min_cluster_size was 300
+    cloud = load_scan(shared_data / "real-scans" / "mosd-learn" / "learn38.pcd")
+    truth = separation.true_objects(cloud.attrs["label"])
+    layers = run_chain(cloud.replace(attrs={"point_id": np.arange(len(cloud))}))
+    best, _, _ = separation.score_scene(truth, separation.predicted_ids(layers, len(cloud)))
+    parts = np.unique(truth[truth >= 0]).tolist()
+    assert best[parts.index(52)] > 0.8 and min(best) > 0.5
+
 def _run_cli(tmp_path: Path, cloud: Cloud) -> tuple[subprocess.CompletedProcess, Cloud]:
     scan = tmp_path / "scene.ply"
     save_ply(cloud, scan)
@@ -64,3 +75,14 @@ def test_a_frame_without_objects_on_a_table_says_so_in_one_line(tmp_path, kind, 
     said = [line for line in done.stderr.splitlines() if line.startswith("separate:")]
     assert len(said) == 1 and words in said[0] and "scene" in said[0]
     assert len(written) == len(points)  # the scene as-is
+
+
+def test_the_benchmark_can_shift_the_voxel_grid_and_puts_it_back():
+    from symfilter.filters import _segment
+
+    points = np.random.default_rng(0).uniform(0, 1, (500, 3))
+    original = _segment.voxel_patches
+    seen = separation.with_phase(0.5, lambda cloud: _segment.voxel_patches(cloud, 0.3)[0])(points)
+    assert _segment.voxel_patches is original
+    assert not np.array_equal(seen, original(points, 0.3)[0])
+    assert np.array_equal(seen, original(points, 0.3, phase=0.5)[0])
