@@ -1,12 +1,13 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """Pictures of completed scans: observed points grey, synthesized red, seen from two sides.
 
-    python -m benchmarks.pictures OUT.png RESULT.ply [RESULT.ply ...] [--titles a,b,...] [--dpi 110]
+    python -m benchmarks.pictures OUT.png RESULT.ply [RESULT.ply ...] [--titles a,b,...] [--dpi 110] [--no-table]
 
 Each result is a PLY written by ``symfilter run`` (vertex property ``synthesized``). The first
 view looks from the camera's side (the scan's viewpoint when the PLY header has one, else from
 -z), the second from the opposite side, where the completion shows. Headless (matplotlib Agg),
-deterministic; the closing notes of the completion work use it.
+deterministic; the closing notes of the completion work use it. ``--no-table`` leaves out the points
+whose ``object`` attribute is negative (the support plane of a tabletop result).
 """
 
 from __future__ import annotations
@@ -19,7 +20,8 @@ from typing import Sequence
 import numpy as np
 
 
-def render(paths: Sequence[Path], out: Path, titles: Sequence[str] | None = None, dpi: int = 110) -> Path:
+def render(paths: Sequence[Path], out: Path, titles: Sequence[str] | None = None, dpi: int = 110,
+           table: bool = True) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -31,6 +33,8 @@ def render(paths: Sequence[Path], out: Path, titles: Sequence[str] | None = None
     fig, axes = plt.subplots(2, len(paths), figsize=(3.2 * len(paths), 6.2), squeeze=False)
     for column, path in enumerate(paths):
         cloud = load_scan(path)
+        if not table and "object" in cloud.attrs:
+            cloud = cloud.select(cloud.attrs["object"] >= 0)
         synthesized = cloud.attr("synthesized", 0, np.uint8)
         frames = view_frames(*view_axes(cloud.points, cloud.viewpoint))[:2]  # from the camera, from behind
         size = float(np.clip(4000.0 / max(len(cloud), 1), 0.3, 3.0))
@@ -54,8 +58,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("results", type=Path, nargs="+")
     parser.add_argument("--titles", help="comma-separated column titles")
     parser.add_argument("--dpi", type=int, default=110)
+    parser.add_argument("--no-table", action="store_true", help="leave out the support plane's points")
     args = parser.parse_args(argv)
-    render(args.results, args.out, args.titles.split(",") if args.titles else None, args.dpi)
+    render(args.results, args.out, args.titles.split(",") if args.titles else None, args.dpi, not args.no_table)
     print(f"wrote {args.out}")
     return 0
 
