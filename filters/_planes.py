@@ -111,10 +111,12 @@ def offset_grid(points: np.ndarray, directions: np.ndarray, steps: int) -> tuple
 
 def refine_plane(judge: Judge, probe: np.ndarray, probe_normals: np.ndarray, normal: np.ndarray, offset: float,
                  tolerance: float, violation_weight: float, rounds: int = 16,
-                 min_improvement: float | None = None) -> tuple[np.ndarray, float]:
+                 min_improvement: float | None = None, extent: np.ndarray | None = None) -> tuple[np.ndarray, float]:
     """Compass search over (tilt, tilt, offset) maximizing the plane's score; steps halve when stuck.
     A move must raise the score by ``min_improvement`` (default: one probe point's worth); a larger
-    value keeps a measured face normal unless tilting it clearly explains the scan better."""
+    value keeps a measured face normal unless tilting it clearly explains the scan better. Where the
+    score hardly tells offsets apart, the plane halves the extent of ``extent`` (m, 3; default the
+    probe, whose few points miss the object's ends) along its normal."""
     angle, shift = np.radians(2.0), tolerance
     if min_improvement is None:
         min_improvement = 1.0 / len(probe)
@@ -141,7 +143,7 @@ def refine_plane(judge: Judge, probe: np.ndarray, probe_normals: np.ndarray, nor
     run = best[(best >= best[0]) & (np.cumsum(np.r_[0, np.diff(best) > 1]) == 0)]  # the first contiguous stretch
     # where the evidence hardly tells (within MIDDLE_SLACK of the best score), the plane halves the
     # observed extent along its normal: a box's back plane, whose top and side faces span the depth
-    along = probe @ normal
+    along = (probe if extent is None else extent) @ normal
     middle = -0.5 * (along.min() + along.max())
     near = scores >= scores.max() - MIDDLE_SLACK
     if near[np.argmin(np.abs(shifts - middle))] and shifts[near].min() <= middle <= shifts[near].max():
@@ -175,7 +177,8 @@ def search_planes(judge: Judge, surface, additions, candidates: np.ndarray, exac
     # helps (a box), and free (a carton whose faces bulge); the evidence below picks
     runs = [(c, None) for c in seeds] + [(c, FACE_STICKINESS) for c in seeds if c % len(candidates) < exact]
     refined = [refine_plane(judge, smooth[middle], normals[middle], plane_normals[c], plane_offsets[c],
-                            judge.tolerance, VIOLATION_WEIGHT, min_improvement=sticky) for c, sticky in runs]
+                            judge.tolerance, VIOLATION_WEIGHT, min_improvement=sticky, extent=smooth)
+               for c, sticky in runs]
     entries: list[dict] = []
     accepted: list[tuple[np.ndarray, float]] = []
     if not refined:

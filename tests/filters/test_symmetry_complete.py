@@ -243,3 +243,16 @@ def test_samples_golden_can_fail(sample_runs, golden):
     with pytest.raises(AssertionError):
         golden.compare("symmetry-complete/box", moved, rel_tol=TOL, geometry=True,
                        extra={"points": [len(c) for c in layers]})
+
+
+@pytest.mark.parametrize("name, least", [("box", 0.99), ("cylinder", 0.98)])
+def test_samples_stay_complete(sample_runs, name, least):
+    # the 2.5-unit samples must not lose what they had (measured 0.999 and 0.991; a plane offset
+    # taken from a 300-point probe's extent once cost them 0.10)
+    from symfilter.plugin.io import load_scan as load
+
+    result = sample_runs[name]
+    cloud = result[0] if isinstance(result, list) else result
+    mesh = load(f"samples/meshes/{name}.ply")
+    gt = sample_surface(mesh.points, mesh.faces, 16384, seed=0)
+    assert evaluate(cloud.points, gt, tau=0.01, gt_mesh=(mesh.points, mesh.faces))["fscore"] >= least
