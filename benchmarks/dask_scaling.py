@@ -13,69 +13,19 @@ included, best of ``--repeat``. Writes ``benchmarks/dask_scaling.md``.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import shutil
-import signal
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+from symfilter.plugin.cluster import LocalProcessCluster
+
 ROOT = Path(__file__).resolve().parents[1]
-DASK = str(Path(sys.executable).with_name("dask"))
 CLI = [sys.executable, "-c", "import sys; from symfilter.cli import main; sys.exit(main())"]
-
-
-def _wait_for(predicate, what: str, limit: float = 120.0):
-    deadline = time.monotonic() + limit
-    while time.monotonic() < deadline:
-        try:
-            value = predicate()
-        except OSError:
-            value = None
-        if value:
-            return value
-        time.sleep(0.05)
-    raise RuntimeError(f"gave up waiting for {what}")
-
-
-class Cluster:
-    """A scheduler and ``workers`` single-threaded dask workers on localhost, each in its own session."""
-
-    def __init__(self, folder: Path, workers: int):
-        self.processes: list[subprocess.Popen] = []
-        folder.mkdir(parents=True, exist_ok=True)
-        scheduler_file = folder / "scheduler.json"
-        self._start(folder, "scheduler", [DASK, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
-                                          "--scheduler-file", str(scheduler_file)])
-        self.address = json.loads(_wait_for(lambda: scheduler_file.is_file() and scheduler_file.read_text(),
-                                            "the scheduler"))["address"]
-        for i in range(workers):
-            self._start(folder, f"w{i}", [DASK, "worker", self.address, "--nthreads", "1", "--host", "127.0.0.1",
-                                          "--no-dashboard", "--local-directory", str(folder / f"w{i}")])
-        for i in range(workers):
-            _wait_for(lambda: "Registered to:" in (folder / f"w{i}.log").read_text(), f"worker {i}")
-
-    def _start(self, folder: Path, name: str, command: list[str]) -> None:
-        with open(folder / f"{name}.log", "wb") as log:
-            self.processes.append(subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT,
-                                                   start_new_session=True))
-
-    def close(self) -> None:
-        for process in self.processes:
-            try:
-                os.killpg(process.pid, signal.SIGTERM)
-            except ProcessLookupError:
-                pass
-        for process in self.processes:
-            try:
-                process.wait(15)
-            except subprocess.TimeoutExpired:
-                os.killpg(process.pid, signal.SIGKILL)
-                process.wait()
 
 
 def _timed_run(chain: Path, scans: Path, out: Path, *options: str) -> float:
@@ -114,7 +64,7 @@ def main(argv: list[str] | None = None) -> None:
         configurations = [("`--jobs 1`", None, ["--jobs", "1"]), ("`--jobs 2`", None, ["--jobs", "2"]),
                           ("`--dask`, 1 worker", 1, []), ("`--dask`, 2 workers", 2, [])]
         for label, workers, options in configurations:
-            cluster = Cluster(work / f"cluster-{workers}", workers) if workers else None
+            cluster = LocalProcessCluster(work / f"cluster-{workers}", workers) if workers else None
             try:
                 if cluster is not None:
                     options = ["--dask", cluster.address]

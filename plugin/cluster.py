@@ -11,6 +11,7 @@ inputs, the output folder and the current folder must be seen by every worker at
 
 from __future__ import annotations
 
+import json
 import logging
 import multiprocessing
 import os
@@ -18,6 +19,8 @@ import secrets
 import shutil
 import signal
 import socket
+import subprocess
+import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -251,3 +254,61 @@ def _scan_task(mlx_text: str, source: str, cwd: str, options: dict[str, Any], st
         with _POOLS_LOCK:
             _BUSY.pop(threading.get_ident(), None)
     return outcomes[0]
+
+
+def wait_for(predicate: Callable[[], Any], what: str, limit: float = 120.0) -> Any:
+    """``predicate()``'s first true value, polled every 50 ms (an OSError counts as not yet);
+    RuntimeError naming ``what`` after ``limit`` seconds."""
+    deadline = time.monotonic() + limit
+    while time.monotonic() < deadline:
+        try:
+            value = predicate()
+        except OSError:
+            value = None
+        if value:
+            return value
+        time.sleep(0.05)
+    raise RuntimeError(f"gave up waiting for {what}")
+
+
+class LocalProcessCluster:
+    """A ``dask scheduler`` and ``workers`` ``dask worker --nthreads 1`` processes on localhost,
+    each in a session of its own, logs in ``folder`` (the real cluster of the tests and of
+    ``benchmarks.dask_scaling``). ``env`` is the scheduler's environment; ``close()`` ends them all."""
+
+    def __init__(self, folder: Path, workers: int = 2, env: dict[str, str] | None = None,
+                 limit: float = 120.0):
+        self.folder, self.processes = Path(folder), []
+        self.folder.mkdir(parents=True, exist_ok=True)
+        dask = str(Path(sys.executable).with_name("dask"))
+        scheduler_file = self.folder / "scheduler.json"
+        self._start([dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                     "--scheduler-file", str(scheduler_file)], "scheduler", env or os.environ)
+        self.address = json.loads(wait_for(lambda: scheduler_file.is_file() and scheduler_file.read_text(),
+                                           "the scheduler file", limit))["address"]
+        names = [f"w{i}" for i in range(1, workers + 1)]
+        self.workers = [self._start([dask, "worker", self.address, "--nthreads", "1", "--host", "127.0.0.1",
+                                     "--no-dashboard", "--name", name, "--local-directory", str(self.folder / name)],
+                                    name, os.environ) for name in names]
+        for name in names:
+            wait_for(lambda: "Registered to:" in (self.folder / f"{name}.log").read_text(),
+                     f"worker {name} to register", limit)
+
+    def _start(self, command: list[str], name: str, env) -> subprocess.Popen:
+        with open(self.folder / f"{name}.log", "wb") as log:
+            process = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+        self.processes.append(process)
+        return process
+
+    def close(self) -> None:
+        for process in self.processes:
+            try:
+                os.killpg(process.pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+        for process in self.processes:
+            try:
+                process.wait(15)
+            except subprocess.TimeoutExpired:
+                os.killpg(process.pid, signal.SIGKILL)
+                process.wait()

@@ -6,7 +6,6 @@ exit codes and --resume as `--jobs 2`; a dask worker killed mid-scan costs a ret
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 import signal
 import subprocess
@@ -18,12 +17,12 @@ import numpy as np
 import pytest
 
 from symfilter.plugin.batch import STAGING_PREFIX, WORKER_NAME
+from symfilter.plugin.cluster import LocalProcessCluster, wait_for
 from symfilter.plugin.html_report import FAILURES_FILE
 from symfilter.plugin.io import save_ply
 from symfilter.plugin import Cloud
 
 ROOT = Path(__file__).parents[2]
-DASK = str(Path(sys.executable).with_name("dask"))
 CLI = [sys.executable, "-c", "import sys; from symfilter.cli import main; sys.exit(main())"]
 HULL = '<FilterScript><filter name="Convex Hull"/></FilterScript>'
 # pymeshlab's normals with a wide neighbourhood: about a second on 12000 points
@@ -31,29 +30,12 @@ SLOW = ('<FilterScript><filter name="Compute normals for point sets"><Param type
         '<Param type="RichInt" value="10" name="smoothIter"/></filter></FilterScript>')
 
 
-class _Cluster:
-    """A scheduler and two single-threaded workers, each `dask` process in a session of its own."""
+class _Cluster(LocalProcessCluster):
+    """The scheduler and two single-threaded workers, and the scan subprocesses they run."""
 
     def __init__(self, folder: Path):
-        self.folder, self.processes = folder, []
-        scheduler_file = folder / "scheduler.json"
         # a worker lost mid-scan: the scan runs once more elsewhere (like a killed --jobs worker), then fails
-        env = {**os.environ, "DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": "1"}
-        self._start([DASK, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
-                     "--scheduler-file", str(scheduler_file)], "scheduler", env)
-        self.address = json.loads(_wait_for(lambda: scheduler_file.is_file() and scheduler_file.read_text(),
-                                            "the scheduler file"))["address"]
-        self.workers = [self._start([DASK, "worker", self.address, "--nthreads", "1", "--host", "127.0.0.1",
-                                     "--no-dashboard", "--name", f"w{i}", "--local-directory", str(folder / f"w{i}")],
-                                    f"w{i}", os.environ) for i in (1, 2)]
-        for i in (1, 2):
-            _wait_for(lambda: "Registered to:" in (folder / f"w{i}.log").read_text(), f"worker w{i} to register")
-
-    def _start(self, command: list[str], name: str, env) -> subprocess.Popen:
-        with open(self.folder / f"{name}.log", "wb") as log:
-            process = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True)
-        self.processes.append(process)
-        return process
+        super().__init__(folder, 2, {**os.environ, "DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": "1"}, limit=90.0)
 
     def scan_subprocesses(self) -> dict[int, int]:
         """pid of each scan subprocess -> pid of the dask worker process it runs for."""
@@ -65,38 +47,18 @@ class _Cluster:
                 continue
             table[int(entry.name) if entry.name.isdigit() else -1] = (
                 stat[stat.index("(") + 1:stat.rindex(")")], int(stat[stat.rindex(")") + 2:].split()[1]))
+        ours = {process.pid for process in self.workers}  # the `dask worker` (nanny) processes started here
         found = {}
         for pid, (name, parent) in table.items():
             if name == WORKER_NAME:
-                forkserver = table.get(parent, ("", 0))[1]  # scan subprocess <- forkserver <- dask worker process
-                found[pid] = forkserver
+                worker = table.get(parent, ("", 0))[1]  # scan subprocess <- forkserver <- dask worker process
+                if table.get(worker, ("", 0))[1] in ours:  # <- nanny: not another test run's cluster
+                    found[pid] = worker
         return found
-
-    def close(self) -> None:
-        for process in self.processes:
-            try:
-                os.killpg(process.pid, signal.SIGTERM)
-            except ProcessLookupError:
-                pass
-        for process in self.processes:
-            try:
-                process.wait(15)
-            except subprocess.TimeoutExpired:
-                os.killpg(process.pid, signal.SIGKILL)
-                process.wait()
 
 
 def _wait_for(predicate, what: str, limit: float = 90.0):
-    deadline = time.monotonic() + limit
-    while time.monotonic() < deadline:
-        try:
-            value = predicate()
-        except OSError:
-            value = None
-        if value:
-            return value
-        time.sleep(0.05)
-    raise AssertionError(f"gave up waiting for {what}")
+    return wait_for(predicate, what, limit)
 
 
 @pytest.fixture(scope="module")
