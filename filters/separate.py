@@ -83,14 +83,10 @@ def fit_plane(points: np.ndarray, distance: float, iterations: int, seed: int,
     """
     rng = np.random.default_rng(seed)
     n = len(points)
-    triples = points[rng.integers(n, size=(iterations, 3))]
-    normals = np.cross(triples[:, 1] - triples[:, 0], triples[:, 2] - triples[:, 0])
-    lengths = np.linalg.norm(normals, axis=1)
-    valid = lengths > 1e-12 * max(float(np.ptp(points, axis=0).max()), 1e-300) ** 2
-    if not valid.any():
+    hypotheses = _plane_hypotheses(points, rng, iterations)
+    if hypotheses is None:
         return np.zeros(4), np.zeros(n, dtype=bool)
-    normals = normals[valid] / lengths[valid, None]
-    offsets = -np.einsum("ij,ij->i", normals, triples[valid, 0])
+    normals, offsets = hypotheses
     scored = points if n <= max_scored else points[np.sort(rng.choice(n, max_scored, replace=False))]
     counts = np.empty(len(normals), dtype=np.int64)
     block = max(1, 4_000_000 // len(scored))
@@ -100,6 +96,20 @@ def fit_plane(points: np.ndarray, distance: float, iterations: int, seed: int,
             np.abs(scored @ normals[start:stop].T + offsets[start:stop]) <= distance, axis=0)
     best = int(np.argmax(counts))
     return _refined(points, np.append(normals[best], offsets[best]), distance)
+
+
+def _plane_hypotheses(points: np.ndarray, rng: np.random.Generator,
+                      iterations: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """Planes (unit normals (k, 3), offsets (k,)) through ``iterations`` random point triples, the
+    degenerate (collinear) ones left out; None when all are."""
+    triples = points[rng.integers(len(points), size=(iterations, 3))]
+    normals = np.cross(triples[:, 1] - triples[:, 0], triples[:, 2] - triples[:, 0])
+    lengths = np.linalg.norm(normals, axis=1)
+    valid = lengths > 1e-12 * max(float(np.ptp(points, axis=0).max()), 1e-300) ** 2
+    if not valid.any():
+        return None
+    normals = normals[valid] / lengths[valid, None]
+    return normals, -np.einsum("ij,ij->i", normals, triples[valid, 0])
 
 
 def fit_plane_sampled(points: np.ndarray, distance: float, iterations: int, seed: int,
@@ -120,15 +130,10 @@ def fit_plane_sampled(points: np.ndarray, distance: float, iterations: int, seed
     sample = points[:: max(1, -(-n // max_sampled))]
     if len(sample) < 3:
         return np.zeros(4), np.zeros(n, dtype=bool)
-    rng = np.random.default_rng(seed)
-    triples = sample[rng.integers(len(sample), size=(iterations, 3))]
-    normals = np.cross(triples[:, 1] - triples[:, 0], triples[:, 2] - triples[:, 0])
-    lengths = np.linalg.norm(normals, axis=1)
-    valid = lengths > 1e-12 * max(float(np.ptp(sample, axis=0).max()), 1e-300) ** 2
-    if not valid.any():
+    hypotheses = _plane_hypotheses(sample, np.random.default_rng(seed), iterations)
+    if hypotheses is None:
         return np.zeros(4), np.zeros(n, dtype=bool)
-    normals = normals[valid] / lengths[valid, None]
-    offsets = -np.einsum("ij,ij->i", normals, triples[valid, 0])
+    normals, offsets = hypotheses
     scored = sample[:: max(1, -(-len(sample) // max_scored))]
     best, best_count, needed, start = 0, -1, float(len(normals)), 0
     while start < min(needed, len(normals)):
