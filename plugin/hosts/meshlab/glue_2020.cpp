@@ -28,11 +28,7 @@ void SymfilterPlugin::initParameterSet(QAction* a, MeshModel&, RichParameterList
 bool SymfilterPlugin::applyFilter(QAction* a, MeshDocument& md, const RichParameterList& par, vcg::CallBackPos*)
 {
     const SfFilter& f = filters()[ID(a)];
-    QMap<QString, QString> args;
-    for (int i = 0; i < f.param_count; ++i)
-        if (par.hasParameter(f.params[i].name))
-            args[f.params[i].name] = paramText(f.params[i], par.getParameterByName(f.params[i].name).value());
-    Outcome out = run(f, args, md);
+    Outcome out = run(f, paramArgs(par, f), md);
     for (const QString& line : out.log) Log("%s", qUtf8Printable(line));
     if (!out.ok) {
         // meshlabserver prints only "Problem with filter": say why on stderr too

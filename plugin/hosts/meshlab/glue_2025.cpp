@@ -34,11 +34,7 @@ std::map<std::string, QVariant> SymfilterPlugin::applyFilter(const QAction* a, c
                                                              vcg::CallBackPos*)
 {
     const SfFilter& f = filters()[ID(a)];
-    QMap<QString, QString> args;
-    for (int i = 0; i < f.param_count; ++i)
-        if (par.hasParameter(f.params[i].name))
-            args[f.params[i].name] = paramText(f.params[i], par.getParameterByName(f.params[i].name).value());
-    Outcome out = run(f, args, md);
+    Outcome out = run(f, paramArgs(par, f), md);
     for (const QString& line : out.log) log("%s", qUtf8Printable(line));
     if (!out.ok) {
         log(GLLogStream::WARNING, "%s", qUtf8Printable(out.error));
