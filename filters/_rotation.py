@@ -229,6 +229,7 @@ def search_rotation(judge: Judge, surface, additions, *, max_axis_residual: floa
     fewest violations and the most unseen surface swept."""
     report: dict = {"tried": True}
     axes = []
+    probe = np.arange(0, len(surface.smooth), max(1, len(surface.smooth) // AXIS_PROBE))  # points turned to refine
     fit = fit_rotation_axis(surface.smooth, surface.normals)
     if fit is not None and not crosses_object(surface.smooth, *fit[:2]):
         # two families of parallel normals (a box seen at one face and its top) fit an axis far off:
@@ -239,7 +240,6 @@ def search_rotation(judge: Judge, surface, additions, *, max_axis_residual: floa
         direction, point, residual = fit
         if residual <= max_axis_residual and ring_share(judge, surface, direction, point, additions.spacing) >= 0.5:
             # only a plausible axis is worth refining
-            probe = np.arange(0, len(surface.smooth), max(1, len(surface.smooth) // AXIS_PROBE))
             direction, point = refine_rotation_axis(surface.smooth[probe], surface.normals[probe], surface.tree,
                                                     surface.normals, direction, point, 3.0 * additions.spacing)
         axes.append(("fit", direction, point))
@@ -261,7 +261,6 @@ def search_rotation(judge: Judge, surface, additions, *, max_axis_residual: floa
         centre = surface.smooth.mean(axis=0)
         point = axis_point(surface.smooth, surface.normals, up, centre)
         # the table fixes the direction; the point, from noisy rim normals, needs the scan turned onto itself
-        probe = np.arange(0, len(surface.smooth), max(1, len(surface.smooth) // AXIS_PROBE))
         point = refine_rotation_axis(surface.smooth[probe], surface.normals[probe], surface.tree, surface.normals,
                                      up, point, 3.0 * additions.spacing, fixed_direction=True)[1]
         axes.append(("support normal", up, point))
