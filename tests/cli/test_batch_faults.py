@@ -26,28 +26,10 @@ from symfilter.plugin.batch import STAGING_PREFIX, WORKER_NAME, OutputCollision,
 from symfilter.plugin.io import ply_bytes, save_ply
 from symfilter.plugin.html_report import FAILURES_FILE
 
-HULL = '<FilterScript><filter name="Convex Hull"/></FilterScript>'
+from batch_inputs import HULL, SLOW, SLOW_POINTS, blob, coincident, crashing_scans
+
 VOXELIZE = '<FilterScript><filter name="Voxelize"/></FilterScript>'
-# pymeshlab's normals with a wide neighbourhood: about a second on SLOW_POINTS points
-SLOW = ('<FilterScript><filter name="Compute normals for point sets"><Param type="RichInt" value="100" name="K"/>'
-        '<Param type="RichInt" value="10" name="smoothIter"/></filter></FilterScript>')
-SLOW_POINTS = 12000
 CLI = [sys.executable, "-c", "import sys; from symfilter.cli import main; sys.exit(main())"]
-
-
-def _blob(path: Path, rng: np.random.Generator, n: int = 40) -> Path:
-    save_ply(Cloud(rng.normal(size=(n, 3))), path)
-    return path
-
-
-def _coincident(path: Path, rng: np.random.Generator) -> Path:
-    """4-11 copies of one point: MeshLab's Convex Hull crashes natively (SIGSEGV) on them.
-
-    Exactly collinear points crash it too, but only in a fresh process (it reads freed memory);
-    coincident ones crash it every time, also after other hulls in the same worker.
-    """
-    save_ply(Cloud(np.tile(rng.normal(size=(1, 3)), (int(rng.integers(4, 12)), 1))), path)
-    return path
 
 
 def _chain(tmp_path: Path, text: str, name: str = "chain.mlx") -> Path:
@@ -168,8 +150,8 @@ def test_native_crash_in_a_builtin_fails_only_that_scan(tmp_path):
     scans = tmp_path / "scans"
     scans.mkdir()
     for i in range(3):
-        _blob(scans / f"good{i}.ply", rng)
-        _coincident(scans / f"line{i}.ply", rng)
+        blob(scans / f"good{i}.ply", rng)
+        coincident(scans / f"line{i}.ply", rng)
     out = tmp_path / "out"
     result = _run("run", "--jobs", "2", str(_chain(tmp_path, HULL)), str(scans), "-o", str(out))
     assert result.exit_code == 1
@@ -182,9 +164,9 @@ def test_native_crash_in_a_builtin_fails_only_that_scan(tmp_path):
 
 def test_a_hung_scan_times_out_and_the_batch_goes_on(tmp_path):
     rng = np.random.default_rng(12)
-    _blob(tmp_path / "a_quick.ply", rng)
-    _blob(tmp_path / "b_slow.ply", rng, SLOW_POINTS * 4)
-    _blob(tmp_path / "c_quick.ply", rng)
+    blob(tmp_path / "a_quick.ply", rng)
+    blob(tmp_path / "b_slow.ply", rng, SLOW_POINTS * 4)
+    blob(tmp_path / "c_quick.ply", rng)
     out = tmp_path / "out"
     result = _run("run", "--timeout", "0.5", str(_chain(tmp_path, SLOW)), str(tmp_path / "a_quick.ply"),
                   str(tmp_path / "b_slow.ply"), str(tmp_path / "c_quick.ply"), "-o", str(out))
@@ -197,7 +179,7 @@ def test_a_worker_killed_from_outside_is_replaced_and_its_scan_retried_once(tmp_
     rng = np.random.default_rng(13)
     names = ["a.ply", "b_slow.ply", "c.ply", "d_slow.ply", "e.ply"]
     for name in names:
-        _blob(tmp_path / name, rng, SLOW_POINTS if "slow" in name else 40)
+        blob(tmp_path / name, rng, SLOW_POINTS if "slow" in name else 40)
     out = tmp_path / "out"
     batch = _Batch(str(_chain(tmp_path, SLOW)), *[str(tmp_path / n) for n in names], "-o", str(out))
     root = batch.process.pid
@@ -220,7 +202,7 @@ def test_an_interrupt_stops_workers_leaves_whole_sets_and_exits_130(tmp_path, si
     scans = tmp_path / "scans"
     scans.mkdir()
     for i in range(6):
-        _blob(scans / f"s{i}.ply", rng, SLOW_POINTS // 2)
+        blob(scans / f"s{i}.ply", rng, SLOW_POINTS // 2)
     out = tmp_path / "out"
     batch = _Batch("--jobs", "2", str(_chain(tmp_path, SLOW)), str(scans), "-o", str(out))
     batch.read_until(lambda line: ": ok, " in line)
@@ -241,7 +223,7 @@ def test_an_interrupt_stops_workers_leaves_whole_sets_and_exits_130(tmp_path, si
 def test_workers_die_with_a_killed_batch_and_the_next_run_sweeps_its_staging(tmp_path):
     rng = np.random.default_rng(15)
     for i in range(3):
-        _blob(tmp_path / f"s{i}.ply", rng, SLOW_POINTS)
+        blob(tmp_path / f"s{i}.ply", rng, SLOW_POINTS)
     out = tmp_path / "out"
     chain = _chain(tmp_path, SLOW)
     batch = _Batch("--jobs", "64", str(chain), *[str(tmp_path / f"s{i}.ply") for i in range(3)], "-o", str(out))
@@ -259,7 +241,7 @@ def test_workers_die_with_a_killed_batch_and_the_next_run_sweeps_its_staging(tmp
 
 def test_workers_that_cannot_start_fail_the_scans_instead_of_hanging(tmp_path):
     # a script without the `if __name__ == "__main__"` guard: every worker re-runs it and dies starting
-    _blob(tmp_path / "a.ply", np.random.default_rng(26))
+    blob(tmp_path / "a.ply", np.random.default_rng(26))
     script = tmp_path / "unguarded.py"
     script.write_text(
         "from pathlib import Path\n"
@@ -277,7 +259,7 @@ def test_workers_that_cannot_start_fail_the_scans_instead_of_hanging(tmp_path):
 def test_paths_taken_by_files_or_folders_fail_one_scan_each(tmp_path):
     rng = np.random.default_rng(16)
     for name in ("a", "b", "c"):
-        _blob(tmp_path / f"{name}.ply", rng)
+        blob(tmp_path / f"{name}.ply", rng)
     out = tmp_path / "out"
     (out / "a.ply").mkdir(parents=True)  # a folder where a result goes
     (out / "b").write_text("a file where the layer folder goes")
@@ -292,8 +274,8 @@ def test_paths_taken_by_files_or_folders_fail_one_scan_each(tmp_path):
 
 def test_an_output_folder_that_cannot_be_made_fails_every_scan_in_one_line(tmp_path):
     rng = np.random.default_rng(17)
-    _blob(tmp_path / "a.ply", rng)
-    _blob(tmp_path / "b.ply", rng)
+    blob(tmp_path / "a.ply", rng)
+    blob(tmp_path / "b.ply", rng)
     (tmp_path / "file").write_text("")
     out = tmp_path / "file" / "out"
     result = _run("run", str(_chain(tmp_path, VOXELIZE)), str(tmp_path / "a.ply"), str(tmp_path / "b.ply"), "-o", str(out))
@@ -310,7 +292,7 @@ def test_a_read_only_output_folder_fails_every_scan_in_one_line(tmp_path):
     folder = Path(tempfile.mkdtemp(prefix="sf-ro-", dir="/tmp")) if as_root else tmp_path
     try:
         folder.chmod(0o755)
-        _blob(folder / "a.ply", np.random.default_rng(18))
+        blob(folder / "a.ply", np.random.default_rng(18))
         (folder / "a.ply").chmod(0o644)
         chain = _chain(folder, VOXELIZE)
         chain.chmod(0o644)
@@ -339,8 +321,8 @@ def test_a_read_only_output_folder_fails_every_scan_in_one_line(tmp_path):
 
 def test_a_full_disk_fails_the_scan_that_does_not_fit(tmp_path):
     rng = np.random.default_rng(19)
-    _blob(tmp_path / "big.ply", rng, 5000)  # 5000 points * 3 doubles: over the limit
-    _blob(tmp_path / "small.ply", rng)
+    blob(tmp_path / "big.ply", rng, 5000)  # 5000 points * 3 doubles: over the limit
+    blob(tmp_path / "small.ply", rng)
     out = tmp_path / "out"
     limit = 64 * 1024
 
@@ -372,7 +354,7 @@ def test_long_stems_fit_up_to_the_file_name_limit(tmp_path):
 
 
 def test_a_rerun_replaces_the_whole_layer_folder(tmp_path):
-    _blob(tmp_path / "a.ply", np.random.default_rng(21))
+    blob(tmp_path / "a.ply", np.random.default_rng(21))
     out = tmp_path / "out"
     chain = str(_chain(tmp_path, VOXELIZE))
     assert _run("run", chain, str(tmp_path / "a.ply"), "-o", str(out)).exit_code == 0
@@ -406,7 +388,7 @@ def test_colliding_inputs_get_separate_outputs_or_are_refused_before_any_work(tm
     rng = np.random.default_rng(22)
     for relative in ("a/x/scan.ply", "b/x/scan.ply"):
         (tmp_path / relative).parent.mkdir(parents=True, exist_ok=True)
-        _blob(tmp_path / relative, rng)
+        blob(tmp_path / relative, rng)
     out = tmp_path / "out"
     chain = str(_chain(tmp_path, VOXELIZE))
     result = _run("run", chain, str(tmp_path / "a"), str(tmp_path / "b"), "-o", str(out))
@@ -417,7 +399,7 @@ def test_colliding_inputs_get_separate_outputs_or_are_refused_before_any_work(tm
     assert inputs == {str(tmp_path / "a/x/scan.ply"), str(tmp_path / "b/x/scan.ply")}
     clash = tmp_path / "c" / f"{sorted(stems)[0]}.ply"
     clash.parent.mkdir()
-    _blob(clash, rng)
+    blob(clash, rng)
     refused = _run("run", chain, str(tmp_path / "a"), str(tmp_path / "b"), str(clash), "-o", str(tmp_path / "o2"))
     assert refused.exit_code == 2
     assert refused.stderr.count("\n") == 1 and "would both write" in refused.stderr
@@ -430,7 +412,7 @@ def test_resume_skips_complete_matching_outputs_and_writes_nothing_for_them(tmp_
     scans = tmp_path / "scans"
     scans.mkdir()
     for i in range(4):
-        _blob(scans / f"s{i}.ply", rng)
+        blob(scans / f"s{i}.ply", rng)
     out = tmp_path / "out"
     chain = _chain(tmp_path, VOXELIZE)
     assert _run("run", "--reproducible", str(chain), str(scans), "-o", str(out)).exit_code == 0
@@ -441,7 +423,7 @@ def test_resume_skips_complete_matching_outputs_and_writes_nothing_for_them(tmp_
     again = _run("run", "--resume", "--reproducible", str(chain), str(scans), "-o", str(out))
     assert again.exit_code == 0 and "0 ok, 0 failed, 4 skipped (outputs up to date)" in again.stdout
     assert _state(out) == before
-    _blob(scans / "s1.ply", rng)  # new content
+    blob(scans / "s1.ply", rng)  # new content
     (out / "s2.ply").unlink()  # an incomplete set
     partly = _run("run", "--resume", "--reproducible", str(chain), str(scans), "-o", str(out))
     assert "2 ok, 0 failed, 2 skipped" in partly.stdout
@@ -462,7 +444,7 @@ def test_a_fifo_input_is_refused_in_one_line(tmp_path):
 
 
 def test_report_on_a_malformed_json_says_so_in_one_line(tmp_path):
-    _blob(tmp_path / "a.ply", np.random.default_rng(24))
+    blob(tmp_path / "a.ply", np.random.default_rng(24))
     out = tmp_path / "out"
     assert _run("run", str(_chain(tmp_path, VOXELIZE)), str(tmp_path / "a.ply"), "-o", str(out)).exit_code == 0
     (out / "broken.json").write_text("{not json")
@@ -507,12 +489,7 @@ def test_help_documents_the_exit_codes():
 
 # --- acceptance -----------------------------------------------------------------------------------
 def test_200_scans_with_native_crashes_and_a_killed_worker_then_resume(tmp_path):
-    rng = np.random.default_rng(2024)
-    scans = tmp_path / "scans"
-    scans.mkdir()
-    crashing = set(rng.choice(200, 20, replace=False).tolist())
-    for i in range(200):
-        (_coincident if i in crashing else _blob)(scans / f"scan{i:03d}.ply", rng)
+    scans, crashing = crashing_scans(tmp_path, 200, 20, np.random.default_rng(2024))
     out = tmp_path / "out"
     chain = str(_chain(tmp_path, HULL))
     batch = _Batch("--jobs", "2", "--reproducible", chain, str(scans), "-o", str(out))

@@ -22,12 +22,10 @@ from symfilter.plugin.html_report import FAILURES_FILE
 from symfilter.plugin.io import save_ply
 from symfilter.plugin import Cloud
 
+from batch_inputs import HULL, SLOW, SLOW_POINTS, crashing_scans
+
 ROOT = Path(__file__).parents[2]
 CLI = [sys.executable, "-c", "import sys; from symfilter.cli import main; sys.exit(main())"]
-HULL = '<FilterScript><filter name="Convex Hull"/></FilterScript>'
-# pymeshlab's normals with a wide neighbourhood: about a second on 12000 points
-SLOW = ('<FilterScript><filter name="Compute normals for point sets"><Param type="RichInt" value="100" name="K"/>'
-        '<Param type="RichInt" value="10" name="smoothIter"/></filter></FilterScript>')
 
 
 class _Cluster(LocalProcessCluster):
@@ -85,15 +83,6 @@ def _lines(text: str) -> list[str]:
                   for line in text.splitlines() if line.strip() and not line.startswith("results in "))
 
 
-def _blob(path: Path, rng: np.random.Generator) -> None:
-    save_ply(Cloud(rng.normal(size=(40, 3))), path)
-
-
-def _coincident(path: Path, rng: np.random.Generator) -> None:
-    """Copies of one point: MeshLab's Convex Hull crashes natively (SIGSEGV) on them."""
-    save_ply(Cloud(np.tile(rng.normal(size=(1, 3)), (int(rng.integers(4, 12)), 1))), path)
-
-
 def test_samples_give_the_bytes_of_jobs_2(tmp_path, cluster):
     chain = str(ROOT / "samples/chains/symfilter.mlx")
     local = _run("--jobs", "2", "--reproducible", chain, str(ROOT / "samples/scans"), "-o", str(tmp_path / "local"))
@@ -107,12 +96,7 @@ def test_samples_give_the_bytes_of_jobs_2(tmp_path, cluster):
 
 
 def test_200_scans_with_native_crashes_give_the_bytes_failures_and_resume_of_jobs_2(tmp_path, cluster):
-    rng = np.random.default_rng(10)
-    scans = tmp_path / "scans"
-    scans.mkdir()
-    crashing = set(rng.choice(200, 6, replace=False).tolist())
-    for i in range(200):
-        (_coincident if i in crashing else _blob)(scans / f"scan{i:03d}.ply", rng)
+    scans, crashing = crashing_scans(tmp_path, 200, 6, np.random.default_rng(10))
     chain = tmp_path / "hull.mlx"
     chain.write_text(HULL)
     local = _run("--jobs", "2", "--reproducible", str(chain), str(scans), "-o", str(tmp_path / "local"))
@@ -136,14 +120,20 @@ def test_200_scans_with_native_crashes_give_the_bytes_failures_and_resume_of_job
     assert {str(p): (p.stat().st_ino, p.stat().st_mtime_ns) for p in (tmp_path / "dask").rglob("*")} == before
 
 
-def test_a_dask_worker_killed_mid_scan_costs_that_scan_a_retry(tmp_path, cluster):
-    rng = np.random.default_rng(11)
-    scans = tmp_path / "scans"
+def _slow_batch(folder: Path, count: int, seed: int) -> tuple[Path, Path]:
+    """``count`` scans of SLOW_POINTS random points and the SLOW chain (about a second per scan)."""
+    rng = np.random.default_rng(seed)
+    scans = folder / "scans"
     scans.mkdir()
-    for i in range(3):
-        save_ply(Cloud(rng.normal(size=(12000, 3))), scans / f"slow{i}.ply")
-    chain = tmp_path / "slow.mlx"
+    for i in range(count):
+        save_ply(Cloud(rng.normal(size=(SLOW_POINTS, 3))), scans / f"slow{i}.ply")
+    chain = folder / "slow.mlx"
     chain.write_text(SLOW)
+    return scans, chain
+
+
+def test_a_dask_worker_killed_mid_scan_costs_that_scan_a_retry(tmp_path, cluster):
+    scans, chain = _slow_batch(tmp_path, 3, seed=11)
     batch = subprocess.Popen([*CLI, "run", "--dask", cluster.address, "--reproducible", str(chain), str(scans),
                               "-o", str(tmp_path / "dask")], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     dask_worker = _wait_for(lambda: next(iter(cluster.scan_subprocesses().values()), None), "a scan subprocess")
@@ -157,13 +147,7 @@ def test_a_dask_worker_killed_mid_scan_costs_that_scan_a_retry(tmp_path, cluster
 
 
 def test_an_interrupted_client_cancels_the_scans_keeps_whole_sets_and_exits_130(tmp_path, cluster):
-    rng = np.random.default_rng(12)
-    scans = tmp_path / "scans"
-    scans.mkdir()
-    for i in range(6):
-        save_ply(Cloud(rng.normal(size=(12000, 3))), scans / f"slow{i}.ply")
-    chain = tmp_path / "slow.mlx"
-    chain.write_text(SLOW)
+    scans, chain = _slow_batch(tmp_path, 6, seed=12)
     out = tmp_path / "dask"
     before = set(cluster.scan_subprocesses())  # idle ones a worker kept from an earlier batch, if any
     batch = subprocess.Popen([*CLI, "run", "--dask", cluster.address, str(chain), str(scans), "-o", str(out)],

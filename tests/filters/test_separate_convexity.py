@@ -6,21 +6,9 @@ import numpy as np
 from symfilter.filters import separate
 from symfilter.filters._segment import convex_edges, merge_small
 from symfilter.plugin import Cloud
+from synthetic import visible_faces
 
 CAMERA = np.array([3.0, 2.5, 2.0])
-
-
-def visible_faces(low, high, spacing):
-    """Points on the +x, +y and +z faces of the box [low, high] (the faces CAMERA sees)."""
-    low, high = np.asarray(low, float), np.asarray(high, float)
-    parts = []
-    for axis in range(3):
-        a, b = [i for i in range(3) if i != axis]
-        u, v = np.meshgrid(np.arange(low[a], high[a] + 1e-9, spacing), np.arange(low[b], high[b] + 1e-9, spacing))
-        face = np.empty((u.size, 3))
-        face[:, a], face[:, b], face[:, axis] = u.ravel(), v.ravel(), high[axis]
-        parts.append(face)
-    return np.unique(np.round(np.concatenate(parts), 9), axis=0)
 
 
 def scene(*boxes, spacing=0.01, noise=0.0005, seed=0):
