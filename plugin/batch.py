@@ -597,13 +597,21 @@ def _run_in_workers(chain: Chain, todo: list[_Job], stage_root: Path, *, jobs: i
     def dispatch(worker: _Worker) -> None:
         job = pending.popleft()
         shutil.rmtree(stage_dir(job), ignore_errors=True)
-        worker.dispatch(job, stage_dir(job), on_stage is not None, timeout)
+        try:
+            worker.dispatch(job, stage_dir(job), on_stage is not None, timeout)
+        except OSError:  # the worker died before it took the job (its pipe is broken): the job never ran
+            job.attempts -= 1
+            worker.job, worker.deadline = None, None
+            pending.appendleft(job)
+            raise
 
     def finish(worker: _Worker, outcome: ScanOutcome) -> None:
         job, worker.job, worker.deadline = worker.job, None, None
-        if pending and worker.process.is_alive():
-            dispatch(worker)  # keep the worker busy before the main process commits and reports
-        on_done(job, replace(outcome, attempts=job.attempts))
+        try:
+            if pending and worker.process.is_alive():
+                dispatch(worker)  # keep the worker busy before the main process commits and reports
+        finally:  # a worker killed right after its last result must not take that result with it
+            on_done(job, replace(outcome, attempts=job.attempts))
 
     def bury(worker: _Worker, reason: str | None = None) -> None:
         nonlocal start_failures, start_words
@@ -642,7 +650,10 @@ def _run_in_workers(chain: Chain, todo: list[_Job], stage_root: Path, *, jobs: i
                 workers.append(_Worker(ctx, args, logs / f"worker-{next(_WORKER_IDS)}.log"))
             for worker in workers:
                 if worker.ready and worker.job is None and pending:
-                    dispatch(worker)
+                    try:
+                        dispatch(worker)
+                    except OSError:
+                        pass  # it died while idle: buried below, its job back in the queue
             if not workers:
                 continue  # nothing to wait for: start workers, or end when the start failures failed all
             deadlines = [w.deadline for w in workers if w.deadline is not None]

@@ -220,6 +220,32 @@ def test_an_interrupt_stops_workers_leaves_whole_sets_and_exits_130(tmp_path, si
     _wait_for(lambda: _gone(helpers), "workers to exit", 10)
 
 
+def test_a_worker_killed_just_after_its_result_loses_neither_that_result_nor_the_next_scan(tmp_path, monkeypatch):
+    # the main process hands a worker its next scan as soon as it reports one; a worker killed in
+    # between broke that send, and the result it had just reported was never counted (179 of 180)
+    from symfilter.plugin import batch as batch_module
+
+    rng = np.random.default_rng(16)
+    for i in range(4):
+        blob(tmp_path / f"s{i}.ply", rng)
+    original, calls = batch_module._Worker.dispatch, []
+
+    def dispatch_to_a_dead_worker_once(worker, *args):
+        calls.append(worker.job)
+        if len(calls) == 2:  # the second scan, sent right after the first one's result
+            worker.process.kill()
+            worker.process.join(30)
+        return original(worker, *args)
+
+    monkeypatch.setattr(batch_module._Worker, "dispatch", dispatch_to_a_dead_worker_once)
+    out = tmp_path / "out"
+    result = _run("run", "--jobs", "1", str(_chain(tmp_path, VOXELIZE)), *[str(tmp_path / f"s{i}.ply") for i in range(4)],
+                  "-o", str(out))
+    assert len(calls) == 5  # one send failed; its scan went to the next worker
+    assert result.exit_code == 0 and "4 ok, 0 failed" in result.output and "retried" not in result.output
+    assert len(_assert_whole_sets(out)) == 4
+
+
 def test_workers_die_with_a_killed_batch_and_the_next_run_sweeps_its_staging(tmp_path):
     rng = np.random.default_rng(15)
     for i in range(3):
