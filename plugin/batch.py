@@ -18,6 +18,7 @@ import os
 import re
 import resource
 import secrets
+import select
 import shutil
 import signal
 import sys
@@ -301,8 +302,8 @@ def commit_outputs(stage_dir: Path, out_dir: Path, stem: str) -> None:
 
 
 def _commit(outcome: ScanOutcome, stage_dir: Path, out_dir: Path) -> ScanOutcome:
-    """Commit with SIGINT/SIGTERM held back, so an interrupt never splits a set (a few renames)."""
-    held = {signal.SIGINT, signal.SIGTERM}
+    """Commit with SIGINT, SIGTERM and SIGHUP held back, so an interrupt never splits a set (a few renames)."""
+    held = {signal.SIGINT, signal.SIGTERM, signal.SIGHUP}
     previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
     try:
         commit_outputs(stage_dir, out_dir, outcome.stem)
@@ -385,6 +386,14 @@ def _cpu_count() -> int:
 
 # --- isolated workers -------------------------------------------------------------------------
 _CONTEXT = None
+
+
+def _pidfd(pid: int) -> int | None:
+    """A pidfd of the worker ``pid`` (readable once it exits), or None where the system has none."""
+    try:
+        return os.pidfd_open(pid)
+    except (AttributeError, OSError):  # not Linux >= 5.3, or the worker already exited and was reaped
+        return None
 
 
 def _context(preload: tuple[str, ...] = ()):
@@ -476,6 +485,7 @@ class _Worker:
                                    daemon=True)
         self.process.start()
         child.close()
+        self.pidfd = _pidfd(self.process.pid)
         self.ready = False
         self.job: _Job | None = None
         self.started = None
@@ -503,20 +513,47 @@ class _Worker:
         lines = [line.strip() for line in tail.splitlines() if line.strip()]
         return lines[-1][:160] if lines else ""
 
+    def running(self) -> bool:
+        """Whether the process has not yet exited. The forkserver reports a worker's exit, and when the
+        forkserver itself dies first (SIGHUP to the group) it reports every worker gone while they may
+        still run for a moment; the worker's own pidfd does not."""
+        if self.pidfd is None:
+            return self.process.is_alive()
+        return not select.select([self.pidfd], [], [], 0)[0]
+
+    def _kill(self) -> None:
+        if self.pidfd is None:
+            self.process.kill()
+            return
+        try:
+            signal.pidfd_send_signal(self.pidfd, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+
+    def _exited_within(self, seconds: float | None) -> bool:
+        if self.pidfd is None:
+            self.process.join(seconds)
+            return not self.process.is_alive()
+        return bool(select.select([self.pidfd], [], [], seconds)[0])
+
     def stop(self, kill: bool) -> None:
-        if self.process.is_alive():
+        """End the worker and return only once it has exited, so it writes nothing after this."""
+        if self.running():
             if kill:
-                self.process.kill()
+                self._kill()
             else:
                 try:
                     self.conn.send(None)
                 except OSError:
                     pass
-            self.process.join(5)
-            if self.process.is_alive():
-                self.process.kill()
-                self.process.join()
+            if not self._exited_within(5):
+                self._kill()
+                self._exited_within(None)
+        self.process.join(5)  # the forkserver's report of the exit code (at once if it died)
         self.conn.close()
+        if self.pidfd is not None:
+            os.close(self.pidfd)
+            self.pidfd = None
 
 
 class _Interrupted(BaseException):
@@ -585,7 +622,7 @@ def _run_in_workers(chain: Chain, todo: list[_Job], stage_root: Path, *, jobs: i
     logs = Path(tempfile.mkdtemp(prefix="symfilter-logs-")) if pool is None else pool.logs
     args = (chain.to_mlx(), chain.source, os.getcwd() if cwd is None else cwd, options)
     pending, workers, busy = deque(todo), [] if pool is None else pool.workers, {}
-    for worker in [w for w in workers if not w.process.is_alive()]:  # died while idle
+    for worker in [w for w in workers if not w.running()]:  # died while idle
         workers.remove(worker)
         worker.stop(kill=True)
     start_failures, start_words = 0, ""
@@ -608,7 +645,7 @@ def _run_in_workers(chain: Chain, todo: list[_Job], stage_root: Path, *, jobs: i
     def finish(worker: _Worker, outcome: ScanOutcome) -> None:
         job, worker.job, worker.deadline = worker.job, None, None
         try:
-            if pending and worker.process.is_alive():
+            if pending and worker.running():
                 dispatch(worker)  # keep the worker busy before the main process commits and reports
         finally:  # a worker killed right after its last result must not take that result with it
             on_done(job, replace(outcome, attempts=job.attempts))
@@ -678,7 +715,7 @@ def _run_in_workers(chain: Chain, todo: list[_Job], stage_root: Path, *, jobs: i
                             start_failures, start_words = _MAX_START_FAILURES, message[1]
                 except (EOFError, OSError):
                     alive = False
-                if not alive or not worker.process.is_alive():
+                if not alive or not worker.running():
                     bury(worker)
                 elif worker.deadline is not None and time.monotonic() >= worker.deadline:
                     worker.process.kill()
@@ -686,7 +723,7 @@ def _run_in_workers(chain: Chain, todo: list[_Job], stage_root: Path, *, jobs: i
     finally:
         interrupted = sys.exc_info()[0] is not None
         for worker in list(workers):
-            if pool is not None and not interrupted and worker.job is None and worker.process.is_alive():
+            if pool is not None and not interrupted and worker.job is None and worker.running():
                 continue
             workers.remove(worker)
             worker.stop(kill=interrupted)

@@ -229,8 +229,14 @@ def _scan_task(mlx_text: str, source: str, cwd: str, options: dict[str, Any], st
                                "outputs must be on a file system the workers share, at the same path)")
     _allow_children()
     outcomes: list[ScanOutcome] = []
-
-    stage_dir = Path(stage_root) / str(index)
+    # Each attempt stages in a folder of its own: when a dask worker is killed, its scan's subprocess
+    # outlives it for a moment and may still write while the scan's retry runs on another worker.
+    attempt_root = Path(stage_root) / f"{index}-{secrets.token_hex(4)}"
+    try:
+        attempt_root.mkdir()
+    except OSError as error:
+        return ScanOutcome(path, stem, False, f"cannot write in {out_dir}: {error.strerror or error}")
+    stage_dir = attempt_root / str(index)
 
     def on_done(job: _Job, outcome: ScanOutcome) -> None:
         if outcome.ok and _wanted():
@@ -239,14 +245,14 @@ def _scan_task(mlx_text: str, source: str, cwd: str, options: dict[str, Any], st
 
     pool = _pool((mlx_text, source, cwd, repr(sorted(options.items()))), stage_root)
     try:
-        _run_in_workers(_ChainText(mlx_text, source), [_Job(index, Path(path), stem)], Path(stage_root), jobs=1,
+        _run_in_workers(_ChainText(mlx_text, source), [_Job(index, Path(path), stem)], attempt_root, jobs=1,
                         timeout=timeout, options=options, on_done=on_done, on_stage=None, cwd=cwd,
                         stop=lambda: not _wanted(), preload=_WORKER_MAIN_IMPORTS, pool=pool)
     except WorkCancelled:
         outcomes.append(ScanOutcome(path, stem, False, "cancelled"))
     finally:
+        shutil.rmtree(attempt_root, ignore_errors=True)
         if not _wanted():  # the client stopped and removed the staging folder; a late write may have made it again
-            shutil.rmtree(stage_dir, ignore_errors=True)
             try:
                 os.rmdir(stage_root)
             except OSError:

@@ -220,6 +220,41 @@ def test_an_interrupt_stops_workers_leaves_whole_sets_and_exits_130(tmp_path, si
     _wait_for(lambda: _gone(helpers), "workers to exit", 10)
 
 
+def test_stopping_a_worker_waits_for_its_exit_even_when_the_forkserver_says_it_is_gone():
+    """A SIGHUP to the group kills the forkserver too; it then reports every worker gone (its sentinels
+    close) while they may still be writing into the staging folder the batch is about to remove (CI
+    left ``.symfilter-staging-*`` behind once). ``stop`` must kill by the worker's own pidfd and wait."""
+    import symfilter.plugin.batch as batch_module
+
+    still_running = subprocess.Popen(["sleep", "60"])
+
+    class ForkserverGone:  # what a forkserver-started Process says once its forkserver died
+        pid = still_running.pid
+        exitcode = 255
+
+        def is_alive(self):
+            return False
+
+        def join(self, timeout=None):
+            pass
+
+        def kill(self):
+            pass
+
+    worker = batch_module._Worker.__new__(batch_module._Worker)
+    worker.process, worker.conn = ForkserverGone(), type("Conn", (), {"close": lambda self: None})()
+    worker.pidfd = batch_module._pidfd(still_running.pid)
+    assert worker.pidfd is not None, "this test needs os.pidfd_open (Linux >= 5.3)"
+    try:
+        assert worker.running()
+        worker.stop(kill=True)
+        assert still_running.poll() is not None or still_running.wait(0.5) == -signal.SIGKILL
+        assert worker.pidfd is None
+    finally:
+        still_running.kill()
+        still_running.wait()
+
+
 def test_a_worker_killed_just_after_its_result_loses_neither_that_result_nor_the_next_scan(tmp_path, monkeypatch):
     # the main process hands a worker its next scan as soon as it reports one; a worker killed in
     # between broke that send, and the result it had just reported was never counted (179 of 180)
