@@ -1,5 +1,6 @@
 # SPDX-License-Identifier: BSD-3-Clause
-"""Mirror-plane hypotheses n.x + d = 0: candidates, evidence, refinement (private to symmetry-complete)."""
+"""Mirror-plane hypotheses n.x + d = 0: candidates, evidence, refinement (private to symmetry-complete;
+mirror-complete reuses ``reflect``)."""
 
 from __future__ import annotations
 

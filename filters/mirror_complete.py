@@ -6,24 +6,16 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from symfilter.filters._mirror_candidates import (bisector_planes, corner_planes, distinct_planes, merge_corners,
+                                                  mirror_difference)
+from symfilter.filters._mirror_output import mirror_cloud, support_footprint
+from symfilter.filters._mirror_scoring import (MAX_SCORE_POINTS, RAY_VOXELS, SUPPORT_VOXELS, Rays, refine,
+                                               rejection, score_planes)
 from symfilter.filters._output import plane_quads
 from symfilter.filters.voxelize import voxelize
 from symfilter.plugin import Cloud, Length, Param, register
-
-#: A mirrored point within this many voxels of an observed point "lands on" the observed surface;
-#: it is also the depth slack of the free-space test (one voxel of quantisation on either side).
-SUPPORT_VOXELS = 2.0
-#: Angular tolerance of the free-space test: a mirrored point's ray must pass within this many
-#: voxels (at the point's range) of an observed ray to be compared with it.
-RAY_VOXELS = 1.5
-#: Object points (a fixed-stride sample) on which candidates are scored and refined.
-MAX_SCORE_POINTS = 1500
-#: Mirrored points processed per batch (candidates x points), to bound memory.
-BATCH_POINTS = 2_000_000
 
 
 @register(category="Completion", requires=("meta.corners",),
@@ -148,26 +140,26 @@ def mirror_complete(
     obj = obj.with_attrs(synthesized=obj.attr("synthesized", 0, np.uint8),
                          mirror=np.full(len(obj), -1, dtype=np.int32))
     diagonal = max(obj.bbox_diagonal, voxel_size)
-    merged = _merge(corners, voxel_size)
-    points_c, normals_c = _candidates(merged, corner_pairs)
+    merged = merge_corners(corners, voxel_size)
+    points_c, normals_c = corner_planes(merged, corner_pairs)
     if plane_bisectors:
-        extra_points, extra_normals = _bisectors(cloud.meta.get("planes", []), obj.points.mean(axis=0))
+        extra_points, extra_normals = bisector_planes(cloud.meta.get("planes", []), obj.points.mean(axis=0))
         points_c, normals_c = np.r_[points_c, extra_points], np.r_[normals_c, extra_normals]
     if len(points_c) == 0:
         return _unchanged(cloud, f"{len(corners)} corners merge into {len(merged)} at voxel size "
                                  f"{voxel_size}: no pair to propose a plane", warnings)
     offsets_c = -np.einsum("cj,cj->c", normals_c, points_c) + 0.0
     proposed_count = len(points_c)
-    unique = _distinct(normals_c, offsets_c, diagonal, min_mirror_difference)
+    unique = distinct_planes(normals_c, offsets_c, diagonal, min_mirror_difference)
     points_c, normals_c, offsets_c = points_c[unique], normals_c[unique], offsets_c[unique]
 
     support = SUPPORT_VOXELS * voxel_size
     tree = cKDTree(obj.points)
     proposed = (normals_c.copy(), offsets_c.copy())
-    rays = None if viewpoint is None else _Rays(cloud.points, viewpoint, RAY_VOXELS * voxel_size, support)
+    rays = None if viewpoint is None else Rays(cloud.points, viewpoint, RAY_VOXELS * voxel_size, support)
     # scores are fractions and means: a fixed-stride sample of the object gives them to ~1 %
     probe = obj.points[:: max(1, -(-len(obj) // MAX_SCORE_POINTS))]
-    stats = _score(probe, normals_c, offsets_c, tree, rays, support, voxel_size, silhouette_free)
+    stats = score_planes(probe, normals_c, offsets_c, tree, rays, support, voxel_size, silhouette_free)
     if refine_planes:
         # refine only plausible candidates (a scene can propose hundreds); then score them again
         plausible = stats["overlap_fraction"] >= 0.5 * min_overlap
@@ -175,11 +167,11 @@ def mirror_complete(
             plausible &= stats["violation_fraction"] <= min(1.0, 4.0 * max_free_space + 0.1)
         chosen = np.flatnonzero(plausible)
         if len(chosen):
-            normals_c[chosen], offsets_c[chosen] = _refine(probe, normals_c[chosen], offsets_c[chosen],
-                                                           tree, support, voxel_size)
+            normals_c[chosen], offsets_c[chosen] = refine(probe, normals_c[chosen], offsets_c[chosen],
+                                                          tree, support, voxel_size)
             points_c = points_c - (np.einsum("cj,cj->c", normals_c, points_c) + offsets_c)[:, None] * normals_c
-            again = _score(probe, normals_c[chosen], offsets_c[chosen], tree, rays, support, voxel_size,
-                           silhouette_free)
+            again = score_planes(probe, normals_c[chosen], offsets_c[chosen], tree, rays, support, voxel_size,
+                                 silhouette_free)
             for name in stats:
                 stats[name][chosen] = again[name]
 
@@ -193,10 +185,11 @@ def mirror_complete(
     reasons = [""] * len(points_c)
     for c in np.argsort(key, kind="stable"):  # one step per candidate that passed: small
         if not passed[c]:
-            reasons[c] = _rejection(used_score, stats, c, accept_score, max_free_space, min_overlap)
+            reasons[c] = rejection(used_score, stats, c, accept_score, max_free_space, min_overlap)
             continue
         if accepted:
-            difference = _difference(normals_c[accepted], offsets_c[accepted], normals_c[c], offsets_c[c], diagonal)
+            difference = mirror_difference(normals_c[accepted], offsets_c[accepted], normals_c[c], offsets_c[c],
+                                           diagonal)
             if difference.min() < min_mirror_difference:
                 twin = int(np.argmin(difference))
                 reasons[c] = f"duplicate of accepted plane {twin} (difference {difference[twin]:.3g})"
@@ -210,7 +203,7 @@ def mirror_complete(
     parts = [source]
     dropped = 0
     for index, c in enumerate(accepted):
-        mirrored = _mirror_cloud(source, normals_c[c], offsets_c[c], index)
+        mirrored = mirror_cloud(source, normals_c[c], offsets_c[c], index)
         if drop_occluding and rays is not None:
             free = rays.free(mirrored.points) & (tree.query(mirrored.points, workers=-1)[0] > support)
             dropped += int(free.sum())
@@ -221,7 +214,7 @@ def mirror_complete(
     footprint = 0
     if fill_bottom:
         if "support_plane" in cloud.meta:
-            bottom = _footprint(completed, np.asarray(cloud.meta["support_plane"], dtype=np.float64))
+            bottom = support_footprint(completed, np.asarray(cloud.meta["support_plane"], dtype=np.float64))
             footprint = len(bottom)
             completed = Cloud.concat([completed, bottom], name=cloud.name, role=cloud.role, viewpoint=viewpoint)
         else:
@@ -254,205 +247,3 @@ def mirror_complete(
 
 def _unchanged(cloud: Cloud, why: str, warnings: list[str] = ()) -> Cloud:
     return cloud.with_meta(symmetry_planes=[], report={"warnings": [*warnings, why], "accepted": []})
-
-
-def _merge(corners: np.ndarray, radius: float) -> np.ndarray:
-    """Average corners that are closer than ``radius`` (transitively) into one."""
-    pairs = cKDTree(corners).query_pairs(radius, output_type="ndarray")
-    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(corners),) * 2)
-    _, label = connected_components(graph, directed=False)
-    sums = np.zeros((label.max() + 1, 3))
-    np.add.at(sums, label, corners)
-    return sums / np.bincount(label)[:, None]
-
-
-def _candidates(corners: np.ndarray, which: str) -> tuple[np.ndarray, np.ndarray]:
-    """Planes (point, unit normal) bisecting corner pairs; normals point to their largest +axis."""
-    if len(corners) < 2:
-        return np.empty((0, 3)), np.empty((0, 3))
-    if which == "all":
-        i, j = np.triu_indices(len(corners), k=1)
-    else:
-        _, nearest = cKDTree(corners).query(corners, k=2)
-        i, j = np.sort(np.c_[np.arange(len(corners)), nearest[:, 1]], axis=1).T
-        i, j = np.unique(np.c_[i, j], axis=0).T
-    direction = corners[j] - corners[i]
-    normals = direction / np.linalg.norm(direction, axis=1, keepdims=True)
-    sign = np.sign(normals[np.arange(len(normals)), np.argmax(np.abs(normals), axis=1)])
-    return 0.5 * (corners[i] + corners[j]), normals * sign[:, None] + 0.0  # + 0.0: no -0.0 in reports
-
-
-def _difference(normals: np.ndarray, offsets: np.ndarray, normal: np.ndarray, offset: float,
-                diagonal: float) -> np.ndarray:
-    """The thesis's mirror difference, here 1 - |n1.n2| + |d1 - d2| / diagonal (d2 sign-aligned)."""
-    cosine = normals @ normal
-    return 1.0 - np.abs(cosine) + np.abs(offsets - np.sign(cosine) * offset) / diagonal
-
-
-def _distinct(normals: np.ndarray, offsets: np.ndarray, diagonal: float, threshold: float) -> np.ndarray:
-    """Indices of the candidates left after dropping those closer than ``threshold`` to an earlier
-    one (many corner pairs propose the same plane; each distinct plane is scored once)."""
-    keep: list[int] = []
-    for c in range(len(normals)):  # greedy over candidates; each test is vectorized over the kept
-        if not keep or _difference(normals[keep], offsets[keep], normals[c], offsets[c], diagonal).min() >= threshold:
-            keep.append(c)
-    return np.array(keep, dtype=np.int64)
-
-
-def _bisectors(planes: list[dict], centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Planes (point, unit normal) equidistant from each pair of planes n.x + d = 0: the mirror
-    that maps one onto the other; the point is the centre's projection."""
-    if len(planes) < 2:
-        return np.empty((0, 3)), np.empty((0, 3))
-    normals = np.array([p["normal"] for p in planes], dtype=np.float64)
-    offsets = np.array([p["d"] for p in planes], dtype=np.float64)
-    i, j = np.triu_indices(len(planes), k=1)
-    direction, offset = normals[i] - normals[j], offsets[i] - offsets[j]
-    length = np.linalg.norm(direction, axis=1)
-    keep = length > 1e-6  # parallel planes with the same orientation have no bisector
-    direction, offset = direction[keep] / length[keep, None], offset[keep] / length[keep]
-    sign = np.sign(direction[np.arange(len(direction)), np.argmax(np.abs(direction), axis=1)])
-    direction, offset = direction * sign[:, None], offset * sign
-    points = centre - (direction @ centre + offset)[:, None] * direction
-    return points, direction + 0.0
-
-
-def _reflect(points: np.ndarray, normals: np.ndarray, offsets: np.ndarray) -> np.ndarray:
-    """(c, n, 3): ``points`` (n, 3) mirrored through each plane n.x + d = 0 of (c, 3), (c,)."""
-    signed = points @ normals.T + offsets  # (n, c)
-    return points[None] - 2.0 * signed.T[:, :, None] * normals[:, None, :]
-
-
-class _Rays:
-    """Observed ranges around the viewpoint: which query points lie in space the camera saw empty."""
-
-    def __init__(self, observed: np.ndarray, viewpoint: np.ndarray, lateral: float, slack: float):
-        offsets = observed - viewpoint
-        self.range = np.linalg.norm(offsets, axis=1)
-        keep = self.range > 0
-        self.range = self.range[keep]
-        self.tree = cKDTree(offsets[keep] / self.range[keep, None])
-        self.viewpoint, self.lateral, self.slack = viewpoint, lateral, slack
-
-    def free(self, points: np.ndarray) -> np.ndarray:
-        """Bool (n,): an observed ray passes within ``lateral`` of the point and every such ray
-        (up to 4) saw a surface more than ``slack`` beyond it."""
-        return self.classify(points)[0]
-
-    def classify(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Bools (n,), (n,): in space seen empty (see :meth:`free`), and on the silhouette (some
-        observed ray passes within ``lateral``), from one k-nearest-ray query."""
-        offsets = points - self.viewpoint
-        ranges = np.linalg.norm(offsets, axis=1)
-        units = offsets / np.maximum(ranges, 1e-300)[:, None]
-        k = min(4, len(self.range))
-        angle, index = self.tree.query(units, k=k, workers=-1)
-        angle, index = angle.reshape(len(points), k), index.reshape(len(points), k)
-        near = angle <= self.lateral / np.maximum(ranges, 1e-300)[:, None]
-        beyond = self.range[index] > ranges[:, None] + self.slack
-        return near.any(axis=1) & np.all(beyond | ~near, axis=1), near[:, 0]
-
-
-def _score(points: np.ndarray, normals: np.ndarray, offsets: np.ndarray, tree: cKDTree,
-           rays: _Rays | None, support: float, voxel: float, silhouette_free: bool) -> dict[str, np.ndarray]:
-    """Every score of every candidate, computed in batches of mirrored points."""
-    n, count = len(points), len(normals)
-    out = {k: np.full(count, np.nan) for k in ("summed_nn_distance", "mean_nn_voxels", "overlap_fraction",
-                                                "near_mean_nn", "free_space_fraction", "outside_fraction",
-                                                "violation_fraction", "visibility_score")}
-    step = max(1, BATCH_POINTS // n)
-    for start in range(0, count, step):
-        stop = min(start + step, count)
-        mirrored = _reflect(points, normals[start:stop], offsets[start:stop]).reshape(-1, 3)
-        distance = tree.query(mirrored, workers=-1)[0].reshape(stop - start, n)
-        near = distance <= support
-        out["summed_nn_distance"][start:stop] = distance.sum(axis=1)
-        out["mean_nn_voxels"][start:stop] = distance.mean(axis=1) / voxel
-        out["overlap_fraction"][start:stop] = near.mean(axis=1)
-        near_sum = np.where(near, distance, 0.0).sum(axis=1)
-        near_mean = np.divide(near_sum, near.sum(axis=1), out=np.full(stop - start, support),
-                              where=near.any(axis=1))
-        out["near_mean_nn"][start:stop] = near_mean
-        if rays is not None:
-            free, seen = rays.classify(mirrored)
-            free = free.reshape(stop - start, n) & ~near
-            outside = ~seen.reshape(stop - start, n) & ~near
-            violation = (free | outside) if silhouette_free else free
-            out["free_space_fraction"][start:stop] = free.mean(axis=1)
-            out["violation_fraction"][start:stop] = violation.mean(axis=1)
-            out["outside_fraction"][start:stop] = outside.mean(axis=1)
-            out["visibility_score"][start:stop] = violation.mean(axis=1) + near_mean / support
-    if rays is None:
-        for key in ("free_space_fraction", "outside_fraction", "violation_fraction", "visibility_score"):
-            del out[key]
-    return out
-
-
-def _refine(points: np.ndarray, normals: np.ndarray, offsets: np.ndarray, tree: cKDTree, support: float,
-            voxel: float, rounds: int = 6) -> tuple[np.ndarray, np.ndarray]:
-    """Refit each plane as the least-squares bisector of the pairs (p, nearest observed point to
-    p's mirror) it maps onto each other; a loop over candidates, each round vectorized."""
-    normals, offsets = normals.copy(), offsets.copy()
-    for c in range(len(normals)):
-        n, d = normals[c], offsets[c]
-        for _ in range(rounds):
-            mirrored = points - 2.0 * (points @ n + d)[:, None] * n
-            distance, nearest = tree.query(mirrored)  # a few thousand points: threads cost more than they save
-            partner = tree.data[nearest]
-            chord = points - partner
-            length = np.linalg.norm(chord, axis=1)
-            # pairs far from the plane pin its direction; pairs that map onto themselves do not
-            use = (distance <= support) & (length > 2.0 * voxel)
-            if use.sum() < 10:
-                break
-            units = chord[use] / length[use, None]
-            units *= np.sign(units @ n)[:, None]
-            new_n = units.mean(axis=0)
-            new_n /= np.linalg.norm(new_n)
-            if new_n @ n < np.cos(np.radians(10.0)):  # a jump means the pairs are not one mirror
-                break
-            midpoints = 0.5 * (points[use] + partner[use])
-            new_d = -float(np.median(midpoints @ new_n))
-            converged = abs(new_d - d) < 1e-3 * voxel and new_n @ n > 1 - 1e-9
-            n, d = new_n, new_d
-            if converged:
-                break
-        normals[c], offsets[c] = n, d
-    return normals, offsets
-
-
-def _rejection(score: str, stats: dict[str, np.ndarray], c: int, accept: float, max_free: float,
-               min_overlap: float) -> str:
-    if score == "sum":
-        return f"summed_nn_distance {stats['summed_nn_distance'][c]:.4g} >= accept_score {accept}"
-    if score == "mean":
-        return f"mean_nn_voxels {stats['mean_nn_voxels'][c]:.4g} >= accept_score {accept}"
-    why = []
-    if stats["violation_fraction"][c] > max_free:
-        why.append(f"violation_fraction {stats['violation_fraction'][c]:.3f} > max_free_space {max_free}")
-    if stats["overlap_fraction"][c] < min_overlap:
-        why.append(f"overlap_fraction {stats['overlap_fraction'][c]:.3f} < min_overlap {min_overlap}")
-    return "; ".join(why)
-
-
-def _mirror_cloud(obj: Cloud, normal: np.ndarray, offset: float, index: int) -> Cloud:
-    points = _reflect(obj.points, normal[None], np.array([offset]))[0]
-    normals = None
-    if obj.normals is not None:
-        normals = obj.normals - 2.0 * (obj.normals @ normal)[:, None] * normal
-    attrs = {**obj.attrs, "synthesized": np.ones(len(obj), dtype=obj.attrs["synthesized"].dtype),
-             "mirror": np.full(len(obj), index, dtype=np.int32)}
-    return obj.replace(points=points, normals=normals, attrs=attrs)
-
-
-def _footprint(cloud: Cloud, plane: np.ndarray) -> Cloud:
-    """The cloud projected onto the support plane a.x + d = 0, normals pointing away from it."""
-    normal, offset = plane[:3], plane[3]
-    scale = np.linalg.norm(normal)
-    normal, offset = normal / scale, offset / scale
-    signed = cloud.points @ normal + offset
-    down = -np.sign(np.mean(signed)) * normal if np.mean(signed) else -normal
-    attrs = {**cloud.attrs, "synthesized": np.ones(len(cloud), dtype=cloud.attrs["synthesized"].dtype),
-             "mirror": np.full(len(cloud), -1, dtype=np.int32)}
-    normals = None if cloud.normals is None else np.tile(down, (len(cloud), 1))
-    return cloud.replace(points=cloud.points - signed[:, None] * normal, normals=normals, attrs=attrs)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
+from symfilter.filters._mirror_scoring import RAY_VOXELS, SUPPORT_VOXELS, Rays
 from symfilter.filters.mirror_complete import mirror_complete
 from symfilter.plugin import Cloud, Document
 
@@ -172,8 +173,8 @@ def test_drop_occluding_removes_mirrored_points_in_front_of_the_observed_surface
     dropped, _ = split(mirror_complete(box(), corner_pairs="all", score="mean", drop_occluding=True))
     assert kept.meta["report"]["occluding_points_dropped"] == 0
     assert dropped.meta["report"]["occluding_points_dropped"] > 20
-    support = module.SUPPORT_VOXELS * VOXEL
-    rays = module._Rays(box().points, VIEWPOINT, module.RAY_VOXELS * VOXEL, support)
+    support = SUPPORT_VOXELS * VOXEL
+    rays = Rays(box().points, VIEWPOINT, RAY_VOXELS * VOXEL, support)
     observed = cKDTree(box().points)
 
     def occluding(cloud):
