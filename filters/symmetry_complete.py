@@ -39,11 +39,12 @@ def symmetry_complete(
         range=(0.0, 1.0))] = 0.9,
     min_support: Annotated[float, Param(
         "Refuse a mirror plane unless this share of the points it maps lands on the observed surface with "
-        "an agreeing normal (a plane that sends almost everything out of sight has no evidence).",
-        range=(0.0, 1.0))] = 0.4,
+        "an agreeing normal (a plane that sends almost everything out of sight has no evidence; a plane "
+        "behind the object maps only its rim onto the scan, hence the low default).",
+        range=(0.0, 1.0))] = 0.15,
     min_back_support: Annotated[float, Param(
         "Keep a plane with less support than min_support, but at least this much, when its consistency "
-        "reaches back_consistency (a box's back plane: only its top and sides map onto the scan).",
+        "reaches back_consistency (only when min_support is raised above it).",
         range=(0.0, 1.0))] = 0.25,
     back_consistency: Annotated[float, Param(
         "Consistency a plane below min_support needs (see min_back_support).", range=(0.0, 1.0))] = 0.97,

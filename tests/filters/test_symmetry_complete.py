@@ -126,7 +126,7 @@ def test_back_plane_seen_through_the_top_is_kept():
     assert len(back) == 1 and back[0]["consistency"] >= 0.97 and abs(back[0]["normal"][1]) > 0.999
     assert after["unseen_recall"] > 0.7 and after["precision"] > 0.95
     strict = symmetry_complete(Cloud(scan.points, viewpoint=scan.camera_position), plane_layer=False,
-                               min_back_support=0.4)
+                               min_support=0.4, min_back_support=0.4)
     assert len(strict.meta["symmetry_planes"]) == len(done.meta["symmetry_planes"]) - 1
 
 
