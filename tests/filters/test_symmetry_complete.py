@@ -130,6 +130,21 @@ def test_back_plane_seen_through_the_top_is_kept():
     assert len(strict.meta["symmetry_planes"]) == len(done.meta["symmetry_planes"]) - 1
 
 
+def test_a_back_plane_seen_only_through_its_rim_is_kept_by_default():
+    # a tall carton-like box seen at two faces and its top: the plane between its front and back maps
+    # only the rim onto the scan (support 0.18) at consistency 0.945, which the old rule (support 0.4,
+    # or 0.25 at consistency 0.97) refused; measured unseen recall 0.16 -> 0.67, F 0.642 -> 0.846, P 1.00
+    v, f = box_mesh((0.08, 0.06, 0.2))
+    v = v - [0.04, 0.03, 0.0]
+    scan, done, before, after = scan_and_score((v, f), azimuth=80.0, elevation=30.0)
+    back = [p for p in done.meta["report"]["planes"] if p.get("accepted") and p["support"] < 0.25]
+    assert len(back) == 1 and back[0]["consistency"] < 0.97
+    assert after["unseen_recall"] > 0.6 and after["precision"] > 0.95
+    _, old, _, old_after = scan_and_score((v, f), azimuth=80.0, elevation=30.0, min_support=0.4)
+    assert len(old.meta["symmetry_planes"]) == len(done.meta["symmetry_planes"]) - 1
+    assert old_after["unseen_recall"] < 0.3
+
+
 def test_rotation_axis_fitted_far_off_the_object_is_not_swept():
     # a box seen at one face and its top has two families of parallel normals: the line-complex fit
     # puts an axis far away, whose rings once took all memory
