@@ -18,7 +18,6 @@ import os
 import re
 import resource
 import secrets
-import select
 import shutil
 import signal
 import sys
@@ -396,6 +395,13 @@ def _pidfd(pid: int) -> int | None:
         return None
 
 
+def _exited(pidfd: int, seconds: float | None) -> bool:
+    """Whether the process of ``pidfd`` exits within ``seconds`` (None: wait for it)."""
+    from multiprocessing.connection import wait  # poll-based: no select() limit on fd numbers
+
+    return bool(wait([pidfd], seconds))
+
+
 def _context(preload: tuple[str, ...] = ()):
     """The forkserver context: a clean server preloads the heavy modules once, workers fork from it.
 
@@ -519,9 +525,10 @@ class _Worker:
         still run for a moment; the worker's own pidfd does not."""
         if self.pidfd is None:
             return self.process.is_alive()
-        return not select.select([self.pidfd], [], [], 0)[0]
+        return not _exited(self.pidfd, 0)
 
-    def _kill(self) -> None:
+    def kill(self) -> None:
+        """SIGKILL the worker (through its pidfd: never another process that took its pid)."""
         if self.pidfd is None:
             self.process.kill()
             return
@@ -534,20 +541,20 @@ class _Worker:
         if self.pidfd is None:
             self.process.join(seconds)
             return not self.process.is_alive()
-        return bool(select.select([self.pidfd], [], [], seconds)[0])
+        return _exited(self.pidfd, seconds)
 
     def stop(self, kill: bool) -> None:
         """End the worker and return only once it has exited, so it writes nothing after this."""
         if self.running():
             if kill:
-                self._kill()
+                self.kill()
             else:
                 try:
                     self.conn.send(None)
                 except OSError:
                     pass
             if not self._exited_within(5):
-                self._kill()
+                self.kill()
                 self._exited_within(None)
         self.process.join(5)  # the forkserver's report of the exit code (at once if it died)
         self.conn.close()
@@ -718,7 +725,7 @@ def _run_in_workers(chain: Chain, todo: list[_Job], stage_root: Path, *, jobs: i
                 if not alive or not worker.running():
                     bury(worker)
                 elif worker.deadline is not None and time.monotonic() >= worker.deadline:
-                    worker.process.kill()
+                    worker.kill()
                     bury(worker, f"timed out after {timeout:g} s")  # or, before ready, a start failure
     finally:
         interrupted = sys.exc_info()[0] is not None
