@@ -8,6 +8,8 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from symfilter.filters._planes import plane_difference
+
 
 def merge_corners(corners: np.ndarray, radius: float) -> np.ndarray:
     """(m, 3): corners (n, 3) closer than ``radius`` (transitively) averaged into one."""
@@ -35,21 +37,13 @@ def corner_planes(corners: np.ndarray, which: str) -> tuple[np.ndarray, np.ndarr
     return 0.5 * (corners[i] + corners[j]), normals * sign[:, None] + 0.0  # + 0.0: no -0.0 in reports
 
 
-def mirror_difference(normals: np.ndarray, offsets: np.ndarray, normal: np.ndarray, offset: float,
-                      diagonal: float) -> np.ndarray:
-    """(c,): the thesis's mirror difference of planes (c, 3), (c,) to one plane, here
-    1 - |n1.n2| + |d1 - d2| / diagonal (d2 sign-aligned)."""
-    cosine = normals @ normal
-    return 1.0 - np.abs(cosine) + np.abs(offsets - np.sign(cosine) * offset) / diagonal
-
-
 def distinct_planes(normals: np.ndarray, offsets: np.ndarray, diagonal: float, threshold: float) -> np.ndarray:
     """Indices (k,) of the candidates left after dropping those closer than ``threshold`` to an earlier
     one (many corner pairs propose the same plane; each distinct plane is scored once)."""
     keep: list[int] = []
     for c in range(len(normals)):  # greedy over candidates; each test is vectorized over the kept
         if (not keep
-                or mirror_difference(normals[keep], offsets[keep], normals[c], offsets[c], diagonal).min() >= threshold):
+                or plane_difference(normals[keep], offsets[keep], normals[c], offsets[c], diagonal).min() >= threshold):
             keep.append(c)
     return np.array(keep, dtype=np.int64)
 

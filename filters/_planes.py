@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: BSD-3-Clause
 """Mirror-plane hypotheses n.x + d = 0: candidates, evidence, refinement (private to symmetry-complete;
-mirror-complete reuses ``reflect``)."""
+mirror-complete reuses ``reflect`` and ``plane_difference``)."""
 
 from __future__ import annotations
 
@@ -171,8 +171,8 @@ def search_planes(judge: Judge, surface, additions, candidates: np.ndarray, exac
     for c in order:  # the best few distinct planes
         if len(seeds) >= max_planes + 1:
             break
-        if all(plane_difference(plane_normals[c], plane_offsets[c], plane_normals[s], plane_offsets[s], diagonal) > 0.05
-               for s in seeds):
+        if not seeds or plane_difference(plane_normals[seeds], plane_offsets[seeds], plane_normals[c], plane_offsets[c],
+                                         diagonal).min() > 0.05:
             seeds.append(int(c))
     # a seed on a measured face normal is refined twice: kept on the normal unless tilting clearly
     # helps (a box), and free (a carton whose faces bulge); the evidence below picks
@@ -231,9 +231,12 @@ def search_planes(judge: Judge, surface, additions, candidates: np.ndarray, exac
     return accepted, entries, len(plane_normals)
 
 
-def plane_difference(n1: np.ndarray, d1: float, n2: np.ndarray, d2: float, diagonal: float) -> float:
-    cosine = float(n1 @ n2)
-    return 1.0 - abs(cosine) + abs(d1 - np.sign(cosine) * d2) / diagonal
+def plane_difference(normals: np.ndarray, offsets: np.ndarray, normal: np.ndarray, offset: float,
+                     diagonal: float) -> np.ndarray:
+    """(c,): the thesis's mirror difference of planes (c, 3), (c,) to one plane,
+    1 - |n1.n2| + |d1 - d2| / diagonal (d2 sign-aligned)."""
+    cosine = normals @ normal
+    return 1.0 - np.abs(cosine) + np.abs(offsets - np.sign(cosine) * offset) / diagonal
 
 
 def candidate_directions(normals: np.ndarray, points: np.ndarray, support_plane: np.ndarray | None,

@@ -8,12 +8,12 @@ from typing import Annotated, Literal
 import numpy as np
 from scipy.spatial import cKDTree
 
-from symfilter.filters._mirror_candidates import (bisector_planes, corner_planes, distinct_planes, merge_corners,
-                                                  mirror_difference)
+from symfilter.filters._mirror_candidates import bisector_planes, corner_planes, distinct_planes, merge_corners
 from symfilter.filters._mirror_output import mirror_cloud, support_footprint
 from symfilter.filters._mirror_scoring import (MAX_SCORE_POINTS, RAY_VOXELS, SUPPORT_VOXELS, Rays, refine,
                                                rejection, score_planes)
 from symfilter.filters._output import plane_quads
+from symfilter.filters._planes import plane_difference
 from symfilter.filters.voxelize import voxelize
 from symfilter.plugin import Cloud, Length, Param, register
 
@@ -188,7 +188,7 @@ def mirror_complete(
             reasons[c] = rejection(used_score, stats, c, accept_score, max_free_space, min_overlap)
             continue
         if accepted:
-            difference = mirror_difference(normals_c[accepted], offsets_c[accepted], normals_c[c], offsets_c[c],
+            difference = plane_difference(normals_c[accepted], offsets_c[accepted], normals_c[c], offsets_c[c],
                                            diagonal)
             if difference.min() < min_mirror_difference:
                 twin = int(np.argmin(difference))
