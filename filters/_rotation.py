@@ -15,6 +15,8 @@ PROFILE_CELL = 1.0
 AXIS_PROBE = 500
 #: A swept ring is kept when this share of its testable points lands on the scan with agreeing normals.
 RING_AGREEMENT = 0.7
+#: A profile cell is wall (for end caps) when its normal's axial part is below this share.
+WALL_SLOPE = 0.3
 
 
 #: Normal lines passing the centre closer than this share of the radius, in the median, make a ball
@@ -219,16 +221,18 @@ def crosses_object(points: np.ndarray, direction: np.ndarray, point: np.ndarray)
 
 
 def search_rotation(judge: Judge, surface, additions, *, max_axis_residual: float, min_rings: float,
-                    max_axis_violation: float, min_gain: float):
+                    max_axis_violation: float, min_gain: float, close_ends: bool = True):
     """Try a rotation axis; returns ((direction, point) or None, report).
 
     Axes tried: the line-complex fit; when the normal lines also meet in one point (a ball), two
     axes through that point across the line of sight; on a support plane, its normal (cans, cups and
     bowls stand upright; the table fixes the direction better than normals do). An axis that passes
     both ring tests beats one that does not; among those, the one with the most rings kept, the
-    fewest violations and the most unseen surface swept."""
+    fewest violations and the most unseen surface swept. A kept axis whose wall runs straight into
+    an end gets that end closed by a flat disc where the camera could not see (``close_ends``)."""
     report: dict = {"tried": True}
     axes = []
+    centre = None
     probe = np.arange(0, len(surface.smooth), max(1, len(surface.smooth) // AXIS_PROBE))  # points turned to refine
     fit = fit_rotation_axis(surface.smooth, surface.normals)
     if fit is not None and not crosses_object(surface.smooth, *fit[:2]):
@@ -309,7 +313,60 @@ def search_rotation(judge: Judge, surface, additions, *, max_axis_residual: floa
         report["rejected_because"] = f"gain {gain:.3f} < min_gain {min_gain}"
         return None, report
     report["accepted"] = True
+    # a ball's axis is arbitrary and its profile ends where the view does, not at a base
+    if close_ends and centre is None:
+        report["caps"] = close_flat_ends(judge, additions, profile, profile_normals, direction, point,
+                                         max_axis_violation)
     return (direction, point), report
+
+
+def end_caps(profile: np.ndarray, profile_normals: np.ndarray, direction: np.ndarray, point: np.ndarray,
+             spacing: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Flat discs (points (m, 3), normals (m, 3)) closing each end of a swept profile (k, 2) whose
+    wall runs straight into it (a can's or a cup's base, a bottle's top): the cells of a wall
+    (normals (k, 2) within ``WALL_SLOPE`` of radial) reach that end at a radius of a few spacings.
+    A rounded end (an apple, a ball) curves towards the axis and gets no cap."""
+    wall = np.abs(profile_normals[:, 0]) < WALL_SLOPE * np.linalg.norm(profile_normals, axis=1)
+    if wall.sum() < 10:
+        return []
+    heights = np.sort(profile[wall, 0])
+    # the wall's outermost height where it runs on without gaps (not one stray noisy cell)
+    steps = np.diff(heights) <= 1.5 * spacing
+    run = steps[:-1] & steps[1:]
+    if not run.any():
+        return []
+    caps = []
+    for sign, end in ((-1.0, heights[:-2][run][0]), (1.0, heights[2:][run][-1])):
+        beyond = sign * (profile[:, 0] - end) > 1.5 * spacing
+        if beyond.sum() > 3:
+            continue  # the profile goes on past the wall (a rounded shoulder, a seen rim): not an end
+        near_end = wall & (np.abs(profile[:, 0] - end) <= 3.0 * spacing)
+        if near_end.sum() < 3:
+            continue
+        radius = float(np.median(profile[near_end, 1]))
+        if radius < 3.0 * spacing:
+            continue
+        radii = np.arange(0.5 * spacing, radius, spacing)
+        disc = np.c_[np.full(len(radii), end), radii]
+        points, normals, _ = sweep(disc, np.tile([sign, 0.0], (len(radii), 1)), direction, point, spacing)
+        caps.append((points, normals))
+    return caps
+
+
+def close_flat_ends(judge: Judge, additions, profile: np.ndarray, profile_normals: np.ndarray,
+                    direction: np.ndarray, point: np.ndarray, max_violation: float) -> int:
+    """Add the end caps of a kept rotation that lie where the camera could not see (an open cup's
+    top, seen into, lands in space seen empty and is refused); returns the points added."""
+    added = 0
+    for points, normals in end_caps(profile, profile_normals, direction, point, additions.spacing):
+        if judge.support_plane is not None and normals[0] @ judge.support_plane[:3] < -0.5:
+            continue  # the base on a known support: the footprint closes it where the object touches
+        kind, _, violation = judge.classify(points, normals)
+        if violation.mean() > max_violation or (kind == HIDDEN).mean() < 0.5:
+            continue
+        hidden = kind == HIDDEN
+        added += additions.add(points[hidden], normals[hidden], -1, np.full(int(hidden.sum()), -1))
+    return added
 
 
 def judge_rings(judge: Judge, profile: np.ndarray, profile_normals: np.ndarray, direction: np.ndarray,

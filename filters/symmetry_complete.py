@@ -64,6 +64,9 @@ def symmetry_complete(
     max_axis_violation: Annotated[float, Param(
         "Refuse a rotation when more than this share of the kept rings lands in space seen empty.",
         range=(0.0, 1.0))] = 0.05,
+    close_ends: Annotated[bool, Param(
+        "Close a kept rotation's flat ends (a can's or a cup's unseen base) with a disc where the camera "
+        "could not see; rounded ends (balls, fruit) and an end on the support plane are left alone.")] = True,
     directions: Annotated[int, Param(
         "Plane normals sampled on the half sphere, besides those the data suggest (face normals, their "
         "bisectors, the support plane's normal and its perpendiculars, principal axes).",
@@ -97,7 +100,8 @@ def symmetry_complete(
        of them, so one chain fits a 2.5-unit model and a 0.25 m Kinect object.
     2. Rotation: the normal lines of a surface of revolution meet its axis (a linear line complex
        of pitch 0, Pottmann et al. 1999); the fitted axis sweeps the observed profile around,
-       ring by ring, and keeps the rings whose visible part agrees with the scan.
+       ring by ring, and keeps the rings whose visible part agrees with the scan; a wall that runs
+       straight into an end gets a flat disc there when the camera could not see it (a can's base).
     3. Mirror planes: normals from the data (dominant face normals, their bisectors, the support
        plane's normal and its perpendiculars, principal axes) and a half-sphere grid, offsets on
        a grid across the object, scored on a probe; the best distinct ones are refined by pattern
@@ -152,7 +156,7 @@ def symmetry_complete(
     if rotation:
         rotation_axis, report["rotation"] = search_rotation(
             judge, surface, additions, max_axis_residual=max_axis_residual, min_rings=min_rings,
-            max_axis_violation=max_axis_violation, min_gain=min_gain)
+            max_axis_violation=max_axis_violation, min_gain=min_gain, close_ends=close_ends)
     if rotation_axis is None:
         probe = np.arange(0, len(points), max(1, len(points) // FINE_PROBE))
         candidates, exact = candidate_directions(surface.normals[probe], surface.smooth[probe], support_plane, directions)

@@ -72,6 +72,23 @@ def test_cylinder_is_completed_by_its_rotation_axis():
     assert after["fscore"] > before["fscore"] + 0.2 and after["precision"] > 0.9
 
 
+def test_flat_unseen_base_is_closed_and_an_open_top_is_not():
+    # a can seen from above: the wall runs straight into the unseen base, which gets a disc; an
+    # open cup seen into would get a lid in space the camera saw empty, and gets none
+    v, f = cylinder_mesh()
+    _, done, _, _ = scan_and_score((v, f), close_ends=True)
+    assert done.meta["report"]["rotation"]["caps"] > 0
+    base = done.points[(np.abs(done.points[:, 2]) < 0.003) & (np.linalg.norm(done.points[:, :2], axis=1) < 0.03)]
+    assert len(base) > 50
+    _, without, _, _ = scan_and_score((v, f), close_ends=False)
+    assert "caps" not in without.meta["report"]["rotation"]
+    open_cup = np.delete(f, np.s_[64:128], axis=0)  # the top disc's 64 triangles
+    _, cup, _, _ = scan_and_score((v, open_cup), elevation=50.0)
+    added = cup.points[cup.attrs["synthesized"] == 1]
+    lid = added[(added[:, 2] > 0.115) & (np.linalg.norm(added[:, :2], axis=1) < 0.03)]
+    assert len(lid) == 0
+
+
 def sphere_mesh(radius=0.05, subdivisions=3) -> tuple[np.ndarray, np.ndarray]:
     import open3d as o3d
 
