@@ -102,7 +102,7 @@ def symmetry_complete(
        of pitch 0, Pottmann et al. 1999); the fitted axis sweeps the observed profile around,
        ring by ring, and keeps the rings whose visible part agrees with the scan; a wall that runs
        straight into an end gets a flat disc there when the camera could not see it (a can's base).
-    3. Mirror planes: normals from the data (dominant face normals, their bisectors, the support
+    3. Mirror planes (when no rotation was kept): normals from the data (dominant face normals, their bisectors, the support
        plane's normal and its perpendiculars, principal axes) and a half-sphere grid, offsets on
        a grid across the object, scored on a probe; the best distinct ones are refined by pattern
        search, then kept greedily by marginal gain: each must pass both tests and add new surface
@@ -157,15 +157,18 @@ def symmetry_complete(
         rotation_axis, report["rotation"] = search_rotation(
             judge, surface, additions, max_axis_residual=max_axis_residual, min_rings=min_rings,
             max_axis_violation=max_axis_violation, min_gain=min_gain, close_ends=close_ends)
+    accepted: list = []
+    report["planes"], report["candidates"] = [], 0
     if rotation_axis is None:
         probe = np.arange(0, len(points), max(1, len(points) // FINE_PROBE))
         candidates, exact = candidate_directions(surface.normals[probe], surface.smooth[probe], support_plane, directions)
-    else:  # a body of revolution's only other mirror: across its axis (the unseen bottom of a can)
-        candidates, exact = rotation_axis[0][None], 1
-    accepted, report["planes"], report["candidates"] = search_planes(
-        judge, surface, additions, candidates, exact, max_planes=max_planes, max_violation=max_violation,
-        min_support=min_support, min_consistency=min_consistency, min_gain=min_gain,
-        min_back_support=min_back_support, back_consistency=back_consistency)
+        accepted, report["planes"], report["candidates"] = search_planes(
+            judge, surface, additions, candidates, exact, max_planes=max_planes, max_violation=max_violation,
+            min_support=min_support, min_consistency=min_consistency, min_gain=min_gain,
+            min_back_support=min_back_support, back_consistency=back_consistency)
+    # else no mirror: the sweep and its flat ends already close a body of revolution, and the one
+    # mirror it has (across the axis) is ill-fixed by one view (a wall mirrored onto itself fixes no
+    # offset: one was 17 mm off on a soup can); tuning half: +0.43 in summed F@1 %, none worse
 
     footprint_points = 0
     if fill_bottom and support_plane is not None and (accepted or rotation_axis is not None):

@@ -47,7 +47,8 @@ def test_no_parallel_mirror_planes_on_a_real_apple(shared_data, tmp_path):
     case = make_cases(objects, views=[0], conditions=["clean"])[0]
     with np.load(prepare_case(case, str(tmp_path))["file"]) as data:
         points = data["points"][data["labels"] == 0]
-    done = symmetry_complete(Cloud(points, viewpoint=np.zeros(3)), plane_layer=False)
+    # the planes alone (a kept rotation now searches none): the near-parallel ones must still be refused
+    done = symmetry_complete(Cloud(points, viewpoint=np.zeros(3)), plane_layer=False, rotation=False)
     normals = np.array([p["normal"] for p in done.meta["symmetry_planes"]]).reshape(-1, 3)
     cosines = np.abs(normals @ normals.T)[np.triu_indices(len(normals), k=1)]
     assert np.all(cosines < np.cos(np.radians(MIN_PLANE_ANGLE_DEG)))
