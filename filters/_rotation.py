@@ -324,8 +324,9 @@ def end_caps(profile: np.ndarray, profile_normals: np.ndarray, direction: np.nda
              spacing: float) -> list[tuple[np.ndarray, np.ndarray]]:
     """Flat discs (points (m, 3), normals (m, 3)) closing each end of a swept profile (k, 2) whose
     wall runs straight into it (a can's or a cup's base, a bottle's top): the cells of a wall
-    (normals (k, 2) within ``WALL_SLOPE`` of radial) reach that end at a radius of a few spacings.
-    A rounded end (an apple, a ball) curves towards the axis and gets no cap."""
+    (normals (k, 2) within ``WALL_SLOPE`` of radial) reach that end at a radius of a few spacings,
+    and the other end is seen closed: a can whose lid is seen has a base, a cup seen into may
+    stand on a recessed foot. A rounded end (an apple, a ball) curves towards the axis: no cap."""
     wall = np.abs(profile_normals[:, 0]) < WALL_SLOPE * np.linalg.norm(profile_normals, axis=1)
     if wall.sum() < 10:
         return []
@@ -335,22 +336,32 @@ def end_caps(profile: np.ndarray, profile_normals: np.ndarray, direction: np.nda
     run = steps[:-1] & steps[1:]
     if not run.any():
         return []
-    caps = []
-    for sign, end in ((-1.0, heights[:-2][run][0]), (1.0, heights[2:][run][-1])):
+    ends = ((-1.0, heights[:-2][run][0]), (1.0, heights[2:][run][-1]))
+    radii_at = []
+    for sign, end in ends:
         beyond = sign * (profile[:, 0] - end) > 1.5 * spacing
-        if beyond.sum() > 3:
-            continue  # the profile goes on past the wall (a rounded shoulder, a seen rim): not an end
         near_end = wall & (np.abs(profile[:, 0] - end) <= 3.0 * spacing)
-        if near_end.sum() < 3:
-            continue
-        radius = float(np.median(profile[near_end, 1]))
-        if radius < 3.0 * spacing:
+        radius = float(np.median(profile[near_end, 1])) if near_end.sum() >= 3 else 0.0
+        radii_at.append(0.0 if beyond.sum() > 3 else radius)  # past the wall: a shoulder or a seen rim
+    caps = []
+    for which, (sign, end) in enumerate(ends):
+        radius = radii_at[which]
+        if radius < 3.0 * spacing or not _closed_end(profile, profile_normals, *ends[1 - which], spacing):
             continue
         radii = np.arange(0.5 * spacing, radius, spacing)
         disc = np.c_[np.full(len(radii), end), radii]
         points, normals, _ = sweep(disc, np.tile([sign, 0.0], (len(radii), 1)), direction, point, spacing)
         caps.append((points, normals))
     return caps
+
+
+def _closed_end(profile: np.ndarray, profile_normals: np.ndarray, sign: float, end: float, spacing: float) -> bool:
+    """Whether the profile (k, 2) has a seen disc at an end: cells within half the largest radius
+    of the axis and a few spacings of ``end`` whose normals (k, 2) face out along the axis (``sign``)."""
+    at_end = np.abs(profile[:, 0] - end) <= 3.0 * spacing
+    facing = sign * profile_normals[:, 0] > 0.7 * np.linalg.norm(profile_normals, axis=1)
+    central = profile[:, 1] < 0.5 * profile[:, 1].max()
+    return bool((at_end & facing & central).sum() >= 3)
 
 
 def close_flat_ends(judge: Judge, additions, profile: np.ndarray, profile_normals: np.ndarray,

@@ -73,8 +73,9 @@ def test_cylinder_is_completed_by_its_rotation_axis():
 
 
 def test_flat_unseen_base_is_closed_and_an_open_top_is_not():
-    # a can seen from above: the wall runs straight into the unseen base, which gets a disc; an
-    # open cup seen into would get a lid in space the camera saw empty, and gets none
+    # a can seen from above: the wall runs straight into the unseen base, and the lid is seen, so
+    # the base gets a disc; an open cup seen into gets no lid (space the camera saw empty) and no
+    # base either (a cup may stand on a recessed foot: its seen end is open)
     v, f = cylinder_mesh()
     _, done, _, _ = scan_and_score((v, f), close_ends=True)
     assert done.meta["report"]["rotation"]["caps"] > 0
@@ -86,7 +87,7 @@ def test_flat_unseen_base_is_closed_and_an_open_top_is_not():
     _, cup, _, _ = scan_and_score((v, open_cup), elevation=50.0)
     added = cup.points[cup.attrs["synthesized"] == 1]
     lid = added[(added[:, 2] > 0.115) & (np.linalg.norm(added[:, :2], axis=1) < 0.03)]
-    assert len(lid) == 0
+    assert len(lid) == 0 and cup.meta["report"]["rotation"]["caps"] == 0
 
 
 def sphere_mesh(radius=0.05, subdivisions=3) -> tuple[np.ndarray, np.ndarray]:
