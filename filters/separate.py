@@ -7,7 +7,7 @@ from typing import Annotated, Literal
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
+from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from symfilter.filters._segment import convexity_segments, median_spacing, row_ids
 from symfilter.filters._surface import perpendicular_basis
@@ -411,6 +411,10 @@ def _convex_objects(points: np.ndarray, viewpoint: np.ndarray | None, plane: np.
     return row_ids(np.c_[clusters, segments])
 
 
+#: Share of a table-band island that must lie inside the outline of the objects around it to join them.
+ENCLOSED = 0.9
+
+
 def _reattach_islands(points: np.ndarray, on_plane: np.ndarray, index: np.ndarray, plane: np.ndarray,
                       gap: float, max_cells: int = 2**24) -> int:
     """Give table-band points cut off from the table by more than about ``gap`` (an island: the inner
@@ -442,9 +446,29 @@ def _reattach_islands(points: np.ndarray, on_plane: np.ndarray, index: np.ndarra
     owner_of = np.full(count, -1)
     owner_of[island_of[first_of]] = np.where(reached[first_of],
                                              index[owners[np.minimum(nearest[first_of], len(owners) - 1)]], -1)
+    # only an island inside the outline of the objects around it is walled off by them (a pot's inner
+    # bottom); the table beyond a flat object lying on it is cut off by the object's shadow only
+    flat_band = np.c_[on_band @ first, on_band @ second][island]
+    touching = np.unique(np.c_[island_of[reached], index[owners[nearest[reached]]]], axis=0)
+    for part in np.unique(touching[:, 0]):
+        around = np.isin(index[owners], touching[touching[:, 0] == part, 1])
+        outline = points[owners[around]]
+        inside = _inside_outline(np.c_[outline @ first, outline @ second], flat_band[island_of == part])
+        if inside.mean() < ENCLOSED:
+            owner_of[part] = -1
     given = owner_of[island_of]
     index[band[island][given >= 0]] = given[given >= 0]
     return int((given >= 0).sum())
+
+
+def _inside_outline(outline: np.ndarray, query: np.ndarray) -> np.ndarray:
+    """(m,) bool: which (m, 2) query points lie in the convex hull of the (k, 2) outline points."""
+    try:
+        hull = ConvexHull(outline)
+    except (QhullError, ValueError):
+        return np.zeros(len(query), dtype=bool)
+    # inside every facet's half-plane (Qhull's equations: normal . x + offset <= 0 inside)
+    return np.all(query @ hull.equations[:, :2].T + hull.equations[:, 2] <= 1e-12, axis=1)
 
 
 def _reattach(points: np.ndarray, signed: np.ndarray, on_plane: np.ndarray, index: np.ndarray,

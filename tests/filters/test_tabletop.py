@@ -54,6 +54,22 @@ def test_tabletop_finds_the_inner_bottom_of_the_pot_in_learn38(shared_data):
     parts = np.unique(truth[truth >= 0]).tolist()
     assert best[parts.index(52)] > 0.8 and min(best) > 0.5
 
+def test_table_cut_off_by_a_flat_object_stays_table(shared_data, tmp_path):
+    # a spatula lying flat (the completion benchmark's view 3): the table beyond it, cut off from the rest
+    # by its shadow, was an island given to the spatula (5065 table points in its layers; F@1 % 0.14)
+    from benchmarks.cases import find_objects, make_cases, prepare_case
+    from symfilter.filters import separate
+
+    objects, _ = find_objects(["033_spatula"], shared=shared_data / "meshes", note=lambda _: None)
+    case = make_cases(objects, views=[3], conditions=["clean"])[0]
+    with np.load(prepare_case(case, str(tmp_path))["file"]) as data:
+        points, labels = data["points"], data["labels"]
+    layers = separate(Cloud(points, viewpoint=np.zeros(3)).with_attrs(point_id=np.arange(len(points))),
+                      split="convexity", min_cluster_size=220)
+    kept = np.concatenate([layer.attrs["point_id"] for layer in layers if layer.role == "object"])
+    assert np.mean(labels[kept] >= 0) > 0.98 and np.mean(np.isin(np.flatnonzero(labels >= 0), kept)) > 0.9
+
+
 def _run_cli(tmp_path: Path, cloud: Cloud) -> tuple[subprocess.CompletedProcess, Cloud]:
     scan = tmp_path / "scene.ply"
     save_ply(cloud, scan)
