@@ -38,6 +38,22 @@ def ball_centre(points: np.ndarray, normals: np.ndarray) -> np.ndarray | None:
     return centre if np.median(miss) < BALL_SPREAD * np.median(np.linalg.norm(offsets, axis=1)) else None
 
 
+def fit_sphere_centre(points: np.ndarray, centre: np.ndarray, iterations: int = 10) -> np.ndarray:
+    """(3,) the centre of the sphere nearest the (n, 3) points, by Gauss-Newton on the distances to it
+    from ``centre``: depth noise is zero-mean along the rays, so the fit to the raw points is not biased
+    the way normal lines from noisy plane fits are (a noisy ball's came out 3-4 mm towards the camera)."""
+    radius = float(np.median(np.linalg.norm(points - centre, axis=1)))
+    for _ in range(iterations):
+        offsets = points - centre
+        distance = np.maximum(np.linalg.norm(offsets, axis=1), 1e-12)
+        jacobian = np.c_[-offsets / distance[:, None], -np.ones(len(points))]
+        step = np.linalg.lstsq(jacobian, radius - distance, rcond=None)[0]
+        centre, radius = centre + step[:3], radius + step[3]
+        if np.linalg.norm(step) < 1e-9 * max(radius, 1e-12):
+            break
+    return centre
+
+
 def fit_rotation_axis(points: np.ndarray, normals: np.ndarray, rounds: int = 3,
                       max_residual: float = 0.25) -> tuple[np.ndarray, np.ndarray, float] | None:
     """Axis (direction (3,), point (3,)) whose circles the surface normals are perpendicular to.
@@ -252,6 +268,7 @@ def search_rotation(judge: Judge, surface, additions, *, max_axis_residual: floa
             # centre is right, and one across the line of sight sweeps the most unseen surface
             centre = ball_centre(surface.smooth, surface.normals)
             if centre is not None:
+                centre = fit_sphere_centre(surface.points, centre)
                 sight = centre - judge.view.viewpoint
                 sight /= np.linalg.norm(sight)
                 across = direction - (direction @ sight) * sight

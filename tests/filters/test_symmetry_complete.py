@@ -108,6 +108,23 @@ def test_ball_is_swept_about_an_axis_across_the_view():
     assert after["unseen_recall"] > 0.8 and after["precision"] > 0.9
 
 
+@pytest.mark.parametrize("seed", [3, 4, 5])
+def test_noisy_ball_centre_comes_from_the_points_not_the_normals(seed):
+    # Kinect depth noise tilts plane-fit normals, and their lines met 2-4 mm towards the camera on a
+    # 6 cm ball; a sphere fitted to the points themselves (zero-mean noise along the rays) does not
+    from symfilter.filters._rotation import ball_centre, fit_sphere_centre
+    from symfilter.filters._surface import fit_surface
+
+    v, f = sphere_mesh(radius=0.063)
+    scan = scan_mesh(v, f, distance=0.9, azimuth_deg=30, elevation_deg=30, noise="kinect", seed=seed)
+    surface = fit_surface(scan.points, scan.camera_position, 16)
+    start = ball_centre(surface.smooth, surface.normals)
+    assert start is not None
+    centre = fit_sphere_centre(surface.points, start)
+    true = v.mean(axis=0)  # the mesh's centre (it sits on z = 0)
+    assert np.linalg.norm(centre - true) < 0.001 < 0.0015 < np.linalg.norm(start - true)
+
+
 def test_ball_centre_needs_normals_that_meet_in_one_point():
     from symfilter.filters._rotation import ball_centre
 
