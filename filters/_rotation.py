@@ -41,7 +41,7 @@ def ball_centre(points: np.ndarray, normals: np.ndarray) -> np.ndarray | None:
 def fit_sphere_centre(points: np.ndarray, centre: np.ndarray, iterations: int = 10) -> np.ndarray:
     """(3,) the centre of the sphere nearest the (n, 3) points, by Gauss-Newton on the distances to it
     from ``centre``: depth noise is zero-mean along the rays, so the fit to the raw points is not biased
-    the way normal lines from noisy plane fits are (a noisy ball's came out 3-4 mm towards the camera)."""
+    the way normal lines from noisy plane fits are (a noisy ball's met 2-4 mm towards the camera)."""
     radius = float(np.median(np.linalg.norm(points - centre, axis=1)))
     for _ in range(iterations):
         offsets = points - centre

@@ -65,8 +65,9 @@ def symmetry_complete(
         "Refuse a rotation when more than this share of the kept rings lands in space seen empty.",
         range=(0.0, 1.0))] = 0.05,
     close_ends: Annotated[bool, Param(
-        "Close a kept rotation's flat ends (a can's or a cup's unseen base) with a disc where the camera "
-        "could not see; rounded ends (balls, fruit) and an end on the support plane are left alone.")] = True,
+        "Close a kept rotation's flat unseen end with a disc where the camera could not see, when its other "
+        "end is seen closed (a can's base under a seen lid); rounded ends, open cups and an end on the support "
+        "plane are left alone.")] = True,
     directions: Annotated[int, Param(
         "Plane normals sampled on the half sphere, besides those the data suggest (face normals, their "
         "bisectors, the support plane's normal and its perpendiculars, principal axes).",
@@ -102,9 +103,9 @@ def symmetry_complete(
        of pitch 0, Pottmann et al. 1999); the fitted axis sweeps the observed profile around,
        ring by ring, and keeps the rings whose visible part agrees with the scan; a wall that runs
        straight into an end gets a flat disc there when the camera could not see it (a can's base).
-    3. Mirror planes (when no rotation was kept): normals from the data (dominant face normals, their bisectors, the support
-       plane's normal and its perpendiculars, principal axes) and a half-sphere grid, offsets on
-       a grid across the object, scored on a probe; the best distinct ones are refined by pattern
+    3. Mirror planes, when no rotation was kept: normals from the data (dominant face normals,
+       their bisectors, the support plane's normal and its perpendiculars, principal axes) and a
+       half-sphere grid, offsets on a grid across the object, scored on a probe; the best distinct ones are refined by pattern
        search, then kept greedily by marginal gain: each must pass both tests and add new surface
        where the camera could not see, counted against what was kept before. A kept plane
        mirrors everything so far, so planes compose (a box's eight octants from three planes).
