@@ -354,15 +354,13 @@ def end_caps(profile: np.ndarray, profile_normals: np.ndarray, direction: np.nda
     if not run.any():
         return []
     ends = ((-1.0, heights[:-2][run][0]), (1.0, heights[2:][run][-1]))
-    radii_at = []
-    for sign, end in ends:
-        beyond = sign * (profile[:, 0] - end) > 1.5 * spacing
-        near_end = wall & (np.abs(profile[:, 0] - end) <= 3.0 * spacing)
-        radius = float(np.median(profile[near_end, 1])) if near_end.sum() >= 3 else 0.0
-        radii_at.append(0.0 if beyond.sum() > 3 else radius)  # past the wall: a shoulder or a seen rim
     caps = []
     for which, (sign, end) in enumerate(ends):
-        radius = radii_at[which]
+        beyond = sign * (profile[:, 0] - end) > 1.5 * spacing
+        near_end = wall & (np.abs(profile[:, 0] - end) <= 3.0 * spacing)
+        if beyond.sum() > 3 or near_end.sum() < 3:
+            continue  # the profile goes on past the wall (a shoulder, a seen rim), or no wall reaches it
+        radius = float(np.median(profile[near_end, 1]))
         if radius < 3.0 * spacing or not _closed_end(profile, profile_normals, *ends[1 - which], spacing):
             continue
         radii = np.arange(0.5 * spacing, radius, spacing)

@@ -7,7 +7,7 @@ from typing import Annotated, Literal
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
-from scipy.spatial import ConvexHull, QhullError, cKDTree
+from scipy.spatial import ConvexHull, Delaunay, QhullError, cKDTree
 
 from symfilter.filters._segment import convexity_segments, median_spacing, row_ids
 from symfilter.filters._surface import perpendicular_basis
@@ -387,18 +387,21 @@ def _over_table(points: np.ndarray, on_plane: np.ndarray, candidates: np.ndarray
                 sample: int = 4000) -> np.ndarray:
     """(k,) bool: which ``candidates`` (indices into the (n, 3) ``points``) project inside the convex
     hull of the table's points on the plane; what stands beyond the table's edge is no object on it."""
-    from scipy.spatial import ConvexHull, Delaunay, QhullError
-
     first, second = perpendicular_basis(plane[:3])
     table = np.flatnonzero(on_plane)
     table = table[:: max(1, len(table) // sample)]
     flat = lambda ids: np.c_[points[ids] @ first, points[ids] @ second]  # noqa: E731
+    return _inside_hull(flat(table), flat(candidates), degenerate=True)  # a table that is a line: keep all
+
+
+def _inside_hull(outline: np.ndarray, query: np.ndarray, degenerate: bool) -> np.ndarray:
+    """(m,) bool: which (m, 2) query points lie in the convex hull of the (k, 2) outline points;
+    ``degenerate`` for all of them when the outline has no area (a line, a point)."""
     try:
-        corners = flat(table)
-        hull = Delaunay(corners[ConvexHull(corners).vertices])
-    except QhullError:  # a degenerate table (a line): keep everything
-        return np.ones(len(candidates), dtype=bool)
-    return hull.find_simplex(flat(candidates)) >= 0
+        hull = Delaunay(outline[ConvexHull(outline).vertices])
+    except QhullError:
+        return np.full(len(query), degenerate)
+    return hull.find_simplex(query) >= 0
 
 
 def _convex_objects(points: np.ndarray, viewpoint: np.ndarray | None, plane: np.ndarray, voxel: float,
@@ -449,26 +452,17 @@ def _reattach_islands(points: np.ndarray, on_plane: np.ndarray, index: np.ndarra
     # only an island inside the outline of the objects around it is walled off by them (a pot's inner
     # bottom); the table beyond a flat object lying on it is cut off by the object's shadow only
     flat_band = np.c_[on_band @ first, on_band @ second][island]
-    touching = np.unique(np.c_[island_of[reached], index[owners[nearest[reached]]]], axis=0)
+    object_of = index[owners]
+    touching = np.unique(np.c_[island_of[reached], object_of[nearest[reached]]], axis=0)
     for part in np.unique(touching[:, 0]):
-        around = np.isin(index[owners], touching[touching[:, 0] == part, 1])
+        around = np.isin(object_of, touching[touching[:, 0] == part, 1])
         outline = points[owners[around]]
-        inside = _inside_outline(np.c_[outline @ first, outline @ second], flat_band[island_of == part])
+        inside = _inside_hull(np.c_[outline @ first, outline @ second], flat_band[island_of == part], False)
         if inside.mean() < ENCLOSED:
             owner_of[part] = -1
     given = owner_of[island_of]
     index[band[island][given >= 0]] = given[given >= 0]
     return int((given >= 0).sum())
-
-
-def _inside_outline(outline: np.ndarray, query: np.ndarray) -> np.ndarray:
-    """(m,) bool: which (m, 2) query points lie in the convex hull of the (k, 2) outline points."""
-    try:
-        hull = ConvexHull(outline)
-    except (QhullError, ValueError):
-        return np.zeros(len(query), dtype=bool)
-    # inside every facet's half-plane (Qhull's equations: normal . x + offset <= 0 inside)
-    return np.all(query @ hull.equations[:, :2].T + hull.equations[:, 2] <= 1e-12, axis=1)
 
 
 def _reattach(points: np.ndarray, signed: np.ndarray, on_plane: np.ndarray, index: np.ndarray,

@@ -105,10 +105,11 @@ def symmetry_complete(
        straight into an end gets a flat disc there when the camera could not see it (a can's base).
     3. Mirror planes, when no rotation was kept: normals from the data (dominant face normals,
        their bisectors, the support plane's normal and its perpendiculars, principal axes) and a
-       half-sphere grid, offsets on a grid across the object, scored on a probe; the best distinct ones are refined by pattern
-       search, then kept greedily by marginal gain: each must pass both tests and add new surface
-       where the camera could not see, counted against what was kept before. A kept plane
-       mirrors everything so far, so planes compose (a box's eight octants from three planes).
+       half-sphere grid, offsets on a grid across the object, scored on a probe; the best distinct
+       ones are refined by pattern search, then kept greedily by marginal gain: each must pass
+       both tests and add new surface where the camera could not see, counted against what was
+       kept before. A kept plane mirrors everything so far, so planes compose (a box's eight
+       octants from three planes).
     4. With a support plane (from ``separate``), space under it is seen empty, and the object's
        footprint on it closes the bottom (the thesis's future work): inside its outline, where it
        touches the plane (a can's base, a ball's cap, not a ball's shadow).
