@@ -27,7 +27,9 @@ BALL_SPREAD = 0.35
 def ball_centre(points: np.ndarray, normals: np.ndarray) -> np.ndarray | None:
     """(3,) the point every normal line passes near (a ball's centre): the least-squares point
     closest to the lines, if their median distance to it is below ``BALL_SPREAD`` of the median
-    radius; else None."""
+    radius and that radius is within the points' extent (bbox diagonal); else None. A nearly flat
+    patch (a box's face split off by ``separate``) has lines that meet metres away, nearly in a point
+    relative to so long a radius: no ball, and a sweep that size would not fit in memory."""
     projector = np.eye(3)[None] - normals[:, :, None] * normals[:, None, :]  # (n, 3, 3)
     try:
         centre = np.linalg.solve(projector.sum(axis=0), np.einsum("nij,nj->i", projector, points))
@@ -35,13 +37,19 @@ def ball_centre(points: np.ndarray, normals: np.ndarray) -> np.ndarray | None:
         return None
     offsets = centre - points
     miss = np.linalg.norm(np.cross(offsets, normals), axis=1)
-    return centre if np.median(miss) < BALL_SPREAD * np.median(np.linalg.norm(offsets, axis=1)) else None
+    radius = float(np.median(np.linalg.norm(offsets, axis=1)))
+    extent = float(np.linalg.norm(np.ptp(points, axis=0)))
+    return centre if np.median(miss) < BALL_SPREAD * radius and radius <= extent else None
 
 
 def fit_sphere_centre(points: np.ndarray, centre: np.ndarray, iterations: int = 10) -> np.ndarray:
     """(3,) the centre of the sphere nearest the (n, 3) points, by Gauss-Newton on the distances to it
     from ``centre``: depth noise is zero-mean along the rays, so the fit to the raw points is not biased
-    the way normal lines from noisy plane fits are (a noisy ball's met 2-4 mm towards the camera)."""
+    the way normal lines from noisy plane fits are (a noisy ball's met 2-4 mm towards the camera).
+    A fit whose radius runs beyond the points' extent (bbox diagonal) has left the ball: ``centre``
+    is returned unchanged."""
+    start = centre
+    extent = float(np.linalg.norm(np.ptp(points, axis=0)))
     radius = float(np.median(np.linalg.norm(points - centre, axis=1)))
     for _ in range(iterations):
         offsets = points - centre
@@ -51,7 +59,7 @@ def fit_sphere_centre(points: np.ndarray, centre: np.ndarray, iterations: int = 
         centre, radius = centre + step[:3], radius + step[3]
         if np.linalg.norm(step) < 1e-9 * max(radius, 1e-12):
             break
-    return centre
+    return centre if np.isfinite(radius) and abs(radius) <= extent else start
 
 
 def fit_rotation_axis(points: np.ndarray, normals: np.ndarray, rounds: int = 3,

@@ -138,6 +138,22 @@ def test_ball_centre_needs_normals_that_meet_in_one_point():
     assert ball_centre(0.04 * radial + np.c_[np.zeros((2000, 2)), height], radial) is None  # a can's side
 
 
+def test_a_nearly_flat_patch_is_no_ball_and_its_sphere_fit_stays_put():
+    # a box face split off by separate's convexity split: normals nearly parallel, their lines meet
+    # metres away; that centre once went to a sphere fit that ran 54-1445 m out, and the sweep about
+    # it filled 24 GB (tabletop-complete on the benchmark's box view 3)
+    from symfilter.filters._rotation import ball_centre, fit_sphere_centre
+
+    rng = np.random.default_rng(1)
+    flat = np.c_[rng.uniform(-0.1, 0.1, (2000, 2)), np.zeros(2000)]
+    bent = flat + np.c_[np.zeros((2000, 2)), -(flat[:, 0] ** 2 + flat[:, 1] ** 2) / (2 * 3.0)]
+    normals = np.c_[bent[:, 0] / 3.0, bent[:, 1] / 3.0, np.ones(2000)]  # a sphere of radius 3 m
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    assert ball_centre(bent, normals) is None
+    far = np.array([0.0, 0.0, -3.0])
+    assert np.array_equal(fit_sphere_centre(bent + rng.normal(0, 1e-3, bent.shape), far), far)
+
+
 def test_axis_on_the_support_normal_gets_its_point_from_the_scan():
     # the table fixes a can's direction; its point comes from turning the scan onto itself, not
     # from the rim's noisy normals (measured with Kinect noise: 0.4 mm off the true axis)
