@@ -25,6 +25,12 @@ VIOLATION_WEIGHT = 4.0
 MIN_PLANE_ANGLE_DEG = 20.0
 #: Score (share of the probe) within which a plane through the middle of the observed extent is preferred.
 MIDDLE_SLACK = 0.02
+#: A box: two measured faces within BOX_ANGLE_DEG of perpendicular, each with BOX_MIN_FACE of the points
+#: within BOX_BAND (of the diagonal: real cartons bulge) of its plane, together BOX_MIN_SHARE of them.
+BOX_ANGLE_DEG, BOX_BAND, BOX_MIN_FACE, BOX_MIN_SHARE = 5.0, 0.01, 0.1, 0.6
+#: What a mirror across a box's axes needs instead of max_violation / min_consistency / min_support: the
+#: box's faces back it, as the rings back a rotation (the same violation limit as max_axis_violation).
+BOX_MAX_VIOLATION, BOX_MIN_CONSISTENCY, BOX_MIN_SUPPORT = 0.05, 0.8, 0.05
 
 
 def reflect(points: np.ndarray, normals: np.ndarray, offsets: np.ndarray) -> np.ndarray:
@@ -152,9 +158,40 @@ def refine_plane(judge: Judge, probe: np.ndarray, probe_normals: np.ndarray, nor
     return normal, float(shifts[run].mean())
 
 
+def box_axes(points: np.ndarray, normals: np.ndarray, faces: np.ndarray, diagonal: float) -> np.ndarray | None:
+    """(3, 3) rows: the axes of a box two of whose faces the view shows (two planar faces near perpendicular
+    that hold most of the points), or None. ``points`` (n, 3), ``normals`` (n, 3), ``faces`` (k, 3)."""
+    band = BOX_BAND * diagonal
+    fitted = []
+    for face in faces:
+        aligned = np.abs(normals @ face) > np.cos(np.radians(20.0))
+        if aligned.sum() < 3:
+            continue
+        members = aligned & (np.abs(points @ face - np.median(points[aligned] @ face)) < band)
+        if members.sum() < 3:
+            continue
+        centre = points[members].mean(axis=0)
+        normal = np.linalg.svd(points[members] - centre, full_matrices=False)[2][-1]
+        fitted.append((normal, np.abs((points - centre) @ normal) < band))
+    best, best_share = None, BOX_MIN_SHARE
+    for i in range(len(fitted)):  # a handful of faces
+        for j in range(i + 1, len(fitted)):
+            (first, on_first), (second, on_second) = fitted[i], fitted[j]
+            share = float((on_first | on_second).mean())
+            if (abs(first @ second) < np.sin(np.radians(BOX_ANGLE_DEG)) and min(on_first.mean(), on_second.mean())
+                    >= BOX_MIN_FACE and share >= best_share):
+                best, best_share = (first, second), share
+    if best is None:
+        return None
+    first, second = best
+    second = second - (second @ first) * first
+    second /= np.linalg.norm(second)
+    return np.array([first, second, np.cross(first, second)])
+
+
 def search_planes(judge: Judge, surface, additions, candidates: np.ndarray, exact: int, *, max_planes: int,
                   max_violation: float, min_support: float, min_consistency: float, min_gain: float,
-                  min_back_support: float = 1.0, back_consistency: float = 1.0):
+                  min_back_support: float = 1.0, back_consistency: float = 1.0, boxes: bool = True):
     """Search, refine and keep mirror planes; returns (kept [(normal, d)], report entries, candidates tried)."""
     smooth, normals = surface.smooth, surface.normals
     n = len(smooth)
@@ -187,24 +224,25 @@ def search_planes(judge: Judge, surface, additions, candidates: np.ndarray, exac
     r_normals = np.array([v for v, _ in refined])
     r_offsets = np.array([d for _, d in refined])
     evidence = plane_evidence(judge, smooth[fine], normals[fine], r_normals, r_offsets)
+    box = box_axes(smooth[fine], normals[fine], candidates[:exact], diagonal) if boxes else None
     for rank in np.argsort(-evidence.score(VIOLATION_WEIGHT), kind="stable"):
         normal, offset = r_normals[rank], float(r_offsets[rank])
         entry = {"normal": normal.tolist(), "d": offset, "support": float(evidence.support[rank]),
                  "consistency": float(evidence.consistency[rank]), "violation": float(evidence.violation[rank]),
                  "hidden": float(evidence.hidden[rank])}
         entries.append(entry)
-        if evidence.violation[rank] > max_violation:
-            entry["rejected_because"] = f"violation {evidence.violation[rank]:.3f} > max_violation {max_violation}"
-        elif evidence.support[rank] < min(min_support, min_back_support):
-            entry["rejected_because"] = (f"support {evidence.support[rank]:.3f} < "
-                                         f"{'min_back_support' if min_back_support < min_support else 'min_support'} "
-                                         f"{min(min_support, min_back_support)}")
-        elif evidence.support[rank] < min_support and evidence.consistency[rank] < back_consistency:
-            entry["rejected_because"] = (f"support {evidence.support[rank]:.3f} < min_support {min_support} and "
-                                         f"consistency {evidence.consistency[rank]:.3f} < back_consistency "
-                                         f"{back_consistency}")
-        elif evidence.consistency[rank] < min_consistency:
-            entry["rejected_because"] = f"consistency {evidence.consistency[rank]:.3f} < min_consistency {min_consistency}"
+        limits = {"max_violation": max_violation, "min_support": min_support, "min_consistency": min_consistency,
+                  "min_back_support": min_back_support, "back_consistency": back_consistency}
+        if box is not None and np.abs(box @ normal).max() > np.cos(np.radians(BOX_ANGLE_DEG)):
+            # a mirror across a box's axis: the box's planar faces back it, as the rings back a rotation
+            entry["box"] = True
+            limits = {"max_violation": max(max_violation, BOX_MAX_VIOLATION), "min_support": min(min_support, BOX_MIN_SUPPORT),
+                      "min_consistency": min(min_consistency, BOX_MIN_CONSISTENCY), "min_back_support": 1.0,
+                      "back_consistency": 1.0}
+        rejected = _rejection(evidence.violation[rank], evidence.support[rank], evidence.consistency[rank],
+                              limits, "box " if entry.get("box") else "")
+        if rejected:
+            entry["rejected_because"] = rejected
         elif len(accepted) >= max_planes:
             entry["rejected_because"] = f"max_planes {max_planes} reached"
         elif any(abs(normal @ v) > np.cos(np.radians(MIN_PLANE_ANGLE_DEG)) for v, _ in accepted):
@@ -229,6 +267,22 @@ def search_planes(judge: Judge, surface, additions, candidates: np.ndarray, exac
                 entry["accepted"] = True
                 accepted.append((normal, offset))
     return accepted, entries, len(plane_normals)
+
+
+def _rejection(violation: float, support: float, consistency: float, limits: dict, prefix: str) -> str:
+    """Why a plane fails its evidence tests (``limits`` by parameter name), or '' when it passes."""
+    back = limits["min_back_support"]
+    if violation > limits["max_violation"]:
+        return f"violation {violation:.3f} > {prefix}max_violation {limits['max_violation']}"
+    if support < min(limits["min_support"], back):
+        name = "min_back_support" if back < limits["min_support"] else "min_support"
+        return f"support {support:.3f} < {prefix}{name} {min(limits['min_support'], back)}"
+    if support < limits["min_support"] and consistency < limits["back_consistency"]:
+        return (f"support {support:.3f} < min_support {limits['min_support']} and consistency {consistency:.3f} "
+                f"< back_consistency {limits['back_consistency']}")
+    if consistency < limits["min_consistency"]:
+        return f"consistency {consistency:.3f} < {prefix}min_consistency {limits['min_consistency']}"
+    return ""
 
 
 def plane_difference(normals: np.ndarray, offsets: np.ndarray, normal: np.ndarray, offset: float,

@@ -68,6 +68,10 @@ def symmetry_complete(
         "Close a kept rotation's flat unseen end with a disc where the camera could not see, when its other "
         "end is seen closed (a can's base under a seen lid); rounded ends, open cups and an end on the support "
         "plane are left alone.")] = True,
+    boxes: Annotated[bool, Param(
+        "Judge a mirror across a box's axes by the box: when two planar faces near perpendicular hold most of "
+        "the view, such a plane may have 5% of its points in seen-empty space, consistency 0.8 and support 0.05 "
+        "(a box's back plane maps only its side faces onto the scan, and real cartons bulge).")] = True,
     directions: Annotated[int, Param(
         "Plane normals sampled on the half sphere, besides those the data suggest (face normals, their "
         "bisectors, the support plane's normal and its perpendiculars, principal axes).",
@@ -109,7 +113,9 @@ def symmetry_complete(
        ones are refined by pattern search, then kept greedily by marginal gain: each must pass
        both tests and add new surface where the camera could not see, counted against what was
        kept before. A kept plane mirrors everything so far, so planes compose (a box's eight
-       octants from three planes).
+       octants from three planes). Where two planar faces near perpendicular hold most of the view
+       (a box), a plane across the box's axes is judged by looser limits: its back plane maps only
+       the side faces onto the scan, and a real carton's bulged edges land a little in front.
     4. With a support plane (from ``separate``), space under it is seen empty, and the object's
        footprint on it closes the bottom (the thesis's future work): inside its outline, where it
        touches the plane (a can's base, a ball's cap, not a ball's shadow).
@@ -167,7 +173,7 @@ def symmetry_complete(
         accepted, report["planes"], report["candidates"] = search_planes(
             judge, surface, additions, candidates, exact, max_planes=max_planes, max_violation=max_violation,
             min_support=min_support, min_consistency=min_consistency, min_gain=min_gain,
-            min_back_support=min_back_support, back_consistency=back_consistency)
+            min_back_support=min_back_support, back_consistency=back_consistency, boxes=boxes)
     # else no mirror: the sweep and its flat ends already close a body of revolution, and the one
     # mirror it has (across the axis) is ill-fixed by one view (a wall mirrored onto itself fixes no
     # offset: one was 17 mm off on a soup can); tuning half: +0.43 in summed F@1 %, none worse

@@ -177,7 +177,7 @@ def test_back_plane_seen_through_the_top_is_kept():
     assert len(back) == 1 and back[0]["consistency"] >= 0.97 and abs(back[0]["normal"][1]) > 0.999
     assert after["unseen_recall"] > 0.7 and after["precision"] > 0.95
     strict = symmetry_complete(Cloud(scan.points, viewpoint=scan.camera_position), plane_layer=False,
-                               min_support=0.4, min_back_support=0.4)
+                               min_support=0.4, min_back_support=0.4, boxes=False)
     assert len(strict.meta["symmetry_planes"]) == len(done.meta["symmetry_planes"]) - 1
 
 
@@ -191,9 +191,43 @@ def test_a_back_plane_seen_only_through_its_rim_is_kept_by_default():
     back = [p for p in done.meta["report"]["planes"] if p.get("accepted") and p["support"] < 0.25]
     assert len(back) == 1 and back[0]["consistency"] < 0.97
     assert after["unseen_recall"] > 0.6 and after["precision"] > 0.95
-    _, old, _, old_after = scan_and_score((v, f), azimuth=80.0, elevation=30.0, min_support=0.4)
+    _, old, _, old_after = scan_and_score((v, f), azimuth=80.0, elevation=30.0, min_support=0.4,
+                                            boxes=False)
     assert len(old.meta["symmetry_planes"]) == len(done.meta["symmetry_planes"]) - 1
     assert old_after["unseen_recall"] < 0.3
+
+
+def test_box_axes_need_two_planar_faces_near_perpendicular():
+    from symfilter.filters._planes import box_axes, dominant_normals
+    from symfilter.filters._surface import fit_surface
+
+    def axes(mesh, azimuth=30.0):
+        scan = scan_mesh(*mesh, distance=0.9, azimuth_deg=azimuth, elevation_deg=35.0, seed=3)
+        surface = fit_surface(scan.points, scan.camera_position, 16)
+        diagonal = np.linalg.norm(np.ptp(scan.points, axis=0))
+        return box_axes(surface.smooth, surface.normals, dominant_normals(surface.normals), diagonal)
+
+    found = axes(box_mesh())
+    assert found is not None and np.allclose(np.sort(np.abs(found).max(axis=1)), 1.0, atol=1e-3)  # the mesh's x, y, z
+    assert axes(cylinder_mesh()) is None  # one planar face (the lid) and a curved wall
+    assert axes(box_mesh(), azimuth=0.0) is not None
+
+
+def test_real_carton_gets_its_back_from_its_box_faces(shared_data):
+    # milk_color.pcd: PCL's Kinect scan of a milk carton, front and side seen. The plane between its
+    # front and back has violation 0.028 and consistency 0.849 (bulged edges land in front of the scan):
+    # refused as a free plane (0.015, 0.9), kept as a box's; 13,704 -> 29,686 points, back face added
+    scan = load_scan(shared_data / "real-scans" / "milk_color.pcd")
+    cloud = Cloud(scan.points, viewpoint=np.zeros(3))
+    done = symmetry_complete(cloud, plane_layer=False)
+    kept = [p for p in done.meta["report"]["planes"] if p.get("accepted")]
+    assert len(kept) == 2 and all(p.get("box") for p in kept)
+    back = min(kept, key=lambda p: p["support"])
+    assert back["violation"] > 0.015 and back["consistency"] < 0.9
+    added = done.points[done.attrs["synthesized"] == 1]
+    assert np.percentile(added[:, 2], 90) > np.percentile(scan.points[:, 2], 90) + 0.03  # behind the front: the back
+    free = symmetry_complete(cloud, plane_layer=False, boxes=False)
+    assert len(free.meta["symmetry_planes"]) == 1
 
 
 def test_rotation_axis_fitted_far_off_the_object_is_not_swept():
