@@ -172,17 +172,19 @@ def box_axes(points: np.ndarray, normals: np.ndarray, faces: np.ndarray, diagona
             continue
         centre = points[members].mean(axis=0)
         normal = np.linalg.svd(points[members] - centre, full_matrices=False)[2][-1]
-        fitted.append((normal, np.abs((points - centre) @ normal) < band))
+        fitted.append((face, normal, np.abs((points - centre) @ normal) < band))
     best, best_share = None, BOX_MIN_SHARE
     for i in range(len(fitted)):  # a handful of faces
         for j in range(i + 1, len(fitted)):
-            (first, on_first), (second, on_second) = fitted[i], fitted[j]
+            (face_i, first, on_first), (face_j, second, on_second) = fitted[i], fitted[j]
             share = float((on_first | on_second).mean())
             if (abs(first @ second) < np.sin(np.radians(BOX_ANGLE_DEG)) and min(on_first.mean(), on_second.mean())
                     >= BOX_MIN_FACE and share >= best_share):
-                best, best_share = (first, second), share
+                best, best_share = (face_i, face_j), share
     if best is None:
         return None
+    # the axes are the measured face normals the search starts from (the plane fits only test the faces):
+    # a fit's thresholded members would move them with every rounding of the input
     first, second = best
     second = second - (second @ first) * first
     second /= np.linalg.norm(second)
@@ -217,6 +219,13 @@ def search_planes(judge: Judge, surface, additions, candidates: np.ndarray, exac
     refined = [refine_plane(judge, smooth[middle], normals[middle], plane_normals[c], plane_offsets[c],
                             judge.tolerance, VIOLATION_WEIGHT, min_improvement=sticky, extent=smooth)
                for c, sticky in runs]
+    box = box_axes(smooth[fine], normals[fine], candidates[:exact], diagonal) if boxes else None
+    if box is not None:  # a box's three mid-planes are candidates too, kept on its axes unless tilting clearly helps
+        along = smooth @ box.T
+        middles = -0.5 * (along.min(axis=0) + along.max(axis=0))
+        refined += [refine_plane(judge, smooth[middle], normals[middle], axis, float(offset), judge.tolerance,
+                                 VIOLATION_WEIGHT, min_improvement=FACE_STICKINESS, extent=smooth)
+                    for axis, offset in zip(box, middles)]
     entries: list[dict] = []
     accepted: list[tuple[np.ndarray, float]] = []
     if not refined:
@@ -224,7 +233,37 @@ def search_planes(judge: Judge, surface, additions, candidates: np.ndarray, exac
     r_normals = np.array([v for v, _ in refined])
     r_offsets = np.array([d for _, d in refined])
     evidence = plane_evidence(judge, smooth[fine], normals[fine], r_normals, r_offsets)
-    box = box_axes(smooth[fine], normals[fine], candidates[:exact], diagonal) if boxes else None
+
+    def keep(normal: np.ndarray, offset: float, entry: dict) -> bool:
+        """Keep a plane that passed its evidence tests if it is new and adds enough; say why not otherwise."""
+        close = [k for k, (v, _) in enumerate(accepted) if abs(normal @ v) > np.cos(np.radians(MIN_PLANE_ANGLE_DEG))]
+        if len(accepted) >= max_planes:
+            entry["rejected_because"] = f"max_planes {max_planes} reached"
+            return False
+        if close:
+            entry["rejected_because"] = (f"within {MIN_PLANE_ANGLE_DEG:g} deg of kept plane {close[0]}: the same plane, "
+                                         "or a parallel mirror (no bounded object has two)")
+            return False
+        # planes compose with each other (a box's octants), not with the rotation: its sweep is whole
+        from_planes = additions.mirror >= 0
+        source = np.vstack([smooth, additions.points[from_planes]])
+        source_normals = np.vstack([normals, additions.normals[from_planes]])
+        source_index = np.r_[np.arange(n), additions.source[from_planes]]
+        mirrored = reflect(source, normal[None], np.array([offset]))[0]
+        mirrored_normals = reflect_directions(source_normals, normal[None])[0]
+        hidden = judge.classify(mirrored, mirrored_normals)[0] == HIDDEN
+        count = additions.add(mirrored[hidden], mirrored_normals[hidden], len(accepted), source_index[hidden])
+        entry["gain"] = gain = count / n
+        if gain < min_gain:
+            additions.drop_last(count)
+            entry["rejected_because"] = f"gain {gain:.3f} < min_gain {min_gain}"
+            return False
+        entry.pop("rejected_because", None)
+        entry["accepted"] = True
+        accepted.append((normal, offset))
+        return True
+
+    low_gain: list[tuple[np.ndarray, float, dict, int]] = []
     for rank in np.argsort(-evidence.score(VIOLATION_WEIGHT), kind="stable"):
         normal, offset = r_normals[rank], float(r_offsets[rank])
         entry = {"normal": normal.tolist(), "d": offset, "support": float(evidence.support[rank]),
@@ -243,29 +282,14 @@ def search_planes(judge: Judge, surface, additions, candidates: np.ndarray, exac
                               limits, "box " if entry.get("box") else "")
         if rejected:
             entry["rejected_because"] = rejected
-        elif len(accepted) >= max_planes:
-            entry["rejected_because"] = f"max_planes {max_planes} reached"
-        elif any(abs(normal @ v) > np.cos(np.radians(MIN_PLANE_ANGLE_DEG)) for v, _ in accepted):
-            kept = next(k for k, (v, _) in enumerate(accepted) if abs(normal @ v) > np.cos(np.radians(MIN_PLANE_ANGLE_DEG)))
-            entry["rejected_because"] = (f"within {MIN_PLANE_ANGLE_DEG:g} deg of kept plane {kept}: the same plane, "
-                                         "or a parallel mirror (no bounded object has two)")
-        else:
-            # planes compose with each other (a box's octants), not with the rotation: its sweep is whole
-            from_planes = additions.mirror >= 0
-            source = np.vstack([smooth, additions.points[from_planes]])
-            source_normals = np.vstack([normals, additions.normals[from_planes]])
-            source_index = np.r_[np.arange(n), additions.source[from_planes]]
-            mirrored = reflect(source, normal[None], np.array([offset]))[0]
-            mirrored_normals = reflect_directions(source_normals, normal[None])[0]
-            hidden = judge.classify(mirrored, mirrored_normals)[0] == HIDDEN
-            count = additions.add(mirrored[hidden], mirrored_normals[hidden], len(accepted), source_index[hidden])
-            entry["gain"] = gain = count / n
-            if gain < min_gain:
-                additions.drop_last(count)
-                entry["rejected_because"] = f"gain {gain:.3f} < min_gain {min_gain}"
-            else:
-                entry["accepted"] = True
-                accepted.append((normal, offset))
+        elif not keep(normal, offset, entry) and "gain" in entry and entry.get("box"):
+            low_gain.append((normal, offset, entry, len(accepted)))
+    # a box's mirror that added too little alone may add enough once the box's other mirrors have made
+    # its hidden faces (its third mirror); a free plane is not asked again: what it adds then is only
+    # its image of the others' guesses (a mustard bottle's near-symmetric side plane: P 0.88 -> 0.72)
+    for normal, offset, entry, kept_before in low_gain:
+        if len(accepted) > kept_before:
+            keep(normal, offset, entry)
     return accepted, entries, len(plane_normals)
 
 

@@ -70,8 +70,9 @@ def symmetry_complete(
         "plane are left alone.")] = True,
     boxes: Annotated[bool, Param(
         "Judge a mirror across a box's axes by the box: when two planar faces near perpendicular hold most of "
-        "the view, such a plane may have 5% of its points in seen-empty space, consistency 0.8 and support 0.05 "
-        "(a box's back plane maps only its side faces onto the scan, and real cartons bulge).")] = True,
+        "the view, its three mid-planes are candidates too, such a plane may have 5% of its points in seen-empty "
+        "space, consistency 0.8 and support 0.05 (a box's back plane maps only its side faces onto the scan, and "
+        "real cartons bulge), and one that adds too little alone is asked again after the others.")] = True,
     directions: Annotated[int, Param(
         "Plane normals sampled on the half sphere, besides those the data suggest (face normals, their "
         "bisectors, the support plane's normal and its perpendiculars, principal axes).",
@@ -114,8 +115,10 @@ def symmetry_complete(
        both tests and add new surface where the camera could not see, counted against what was
        kept before. A kept plane mirrors everything so far, so planes compose (a box's eight
        octants from three planes). Where two planar faces near perpendicular hold most of the view
-       (a box), a plane across the box's axes is judged by looser limits: its back plane maps only
-       the side faces onto the scan, and a real carton's bulged edges land a little in front.
+       (a box), its three mid-planes join the candidates and a plane across its axes is judged by
+       looser limits (its back plane maps only the side faces onto the scan, and a real carton's
+       bulged edges land a little in front); one that adds too little alone is asked again once
+       the others are kept (the third mirror adds the faces the first two made).
     4. With a support plane (from ``separate``), space under it is seen empty, and the object's
        footprint on it closes the bottom (the thesis's future work): inside its outline, where it
        touches the plane (a can's base, a ball's cap, not a ball's shadow).

@@ -172,7 +172,8 @@ def test_back_plane_seen_through_the_top_is_kept():
     # (0.975); measured unseen recall 0.745 with it, 0.225 without
     v, f = box_mesh((0.2, 0.1, 0.15))
     v = v - [0.1, 0.05, 0.0]
-    scan, done, before, after = scan_and_score((v, f), azimuth=80.0, elevation=30.0)
+    # the free-plane rules (boxes off: a box's mirrors have looser ones of their own)
+    scan, done, before, after = scan_and_score((v, f), azimuth=80.0, elevation=30.0, boxes=False)
     back = [p for p in done.meta["report"]["planes"] if p.get("accepted") and p["support"] < 0.4]
     assert len(back) == 1 and back[0]["consistency"] >= 0.97 and abs(back[0]["normal"][1]) > 0.999
     assert after["unseen_recall"] > 0.7 and after["precision"] > 0.95
@@ -187,7 +188,7 @@ def test_a_back_plane_seen_only_through_its_rim_is_kept_by_default():
     # or 0.25 at consistency 0.97) refused; measured unseen recall 0.16 -> 0.67, F 0.642 -> 0.846, P 1.00
     v, f = box_mesh((0.08, 0.06, 0.2))
     v = v - [0.04, 0.03, 0.0]
-    scan, done, before, after = scan_and_score((v, f), azimuth=80.0, elevation=30.0)
+    scan, done, before, after = scan_and_score((v, f), azimuth=80.0, elevation=30.0, boxes=False)
     back = [p for p in done.meta["report"]["planes"] if p.get("accepted") and p["support"] < 0.25]
     assert len(back) == 1 and back[0]["consistency"] < 0.97
     assert after["unseen_recall"] > 0.6 and after["precision"] > 0.95
@@ -211,6 +212,20 @@ def test_box_axes_need_two_planar_faces_near_perpendicular():
     assert found is not None and np.allclose(np.sort(np.abs(found).max(axis=1)), 1.0, atol=1e-3)  # the mesh's x, y, z
     assert axes(cylinder_mesh()) is None  # one planar face (the lid) and a curved wall
     assert axes(box_mesh(), azimuth=0.0) is not None
+
+
+def test_a_box_seen_low_gets_its_third_mirror_once_the_other_two_are_kept():
+    # seen 20 deg from above, the mirror between the box's side faces adds too little alone (gain < 0.1)
+    # and is asked again once the two others have made the hidden faces; measured F 0.988, unseen
+    # recall 0.974 (boxes off: 2 planes, F 0.783, unseen recall 0.408)
+    _, done, _, after = scan_and_score(box_mesh(), azimuth=30.0, elevation=20.0)
+    kept = [p for p in done.meta["report"]["planes"] if p.get("accepted")]
+    assert len(kept) == 3 and all(p.get("box") for p in kept)
+    order = [p["normal"] for p in done.meta["symmetry_planes"]]
+    assert not np.allclose(kept[0]["normal"], order[0])  # the first candidate was kept last
+    assert after["fscore"] > 0.95 and after["unseen_recall"] > 0.9
+    _, free, _, free_after = scan_and_score(box_mesh(), azimuth=30.0, elevation=20.0, boxes=False)
+    assert len(free.meta["symmetry_planes"]) == 2 and free_after["unseen_recall"] < 0.5
 
 
 def test_real_carton_gets_its_back_from_its_box_faces(shared_data):
