@@ -231,7 +231,7 @@ def test_a_box_seen_low_gets_its_third_mirror_once_the_other_two_are_kept():
 def test_real_carton_gets_its_back_from_its_box_faces(shared_data):
     # milk_color.pcd: PCL's Kinect scan of a milk carton, front and side seen. The plane between its
     # front and back has violation 0.028 and consistency 0.849 (bulged edges land in front of the scan):
-    # refused as a free plane (0.015, 0.9), kept as a box's; 13,704 -> 29,686 points, back face added
+    # refused as a free plane (0.015, 0.9), kept as a box's; 13,704 -> 29,690 points, back face added
     scan = load_scan(shared_data / "real-scans" / "milk_color.pcd")
     cloud = Cloud(scan.points, viewpoint=np.zeros(3))
     done = symmetry_complete(cloud, plane_layer=False)
