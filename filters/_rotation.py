@@ -292,7 +292,10 @@ def search_rotation(judge: Judge, surface, additions, *, max_axis_residual: floa
         # the table fixes the direction; the point, from noisy rim normals, needs the scan turned onto itself
         point = refine_rotation_axis(surface.smooth[probe], surface.normals[probe], surface.tree, surface.normals,
                                      up, point, 3.0 * additions.spacing, fixed_direction=True)[1]
-        axes.append(("support normal", up, point))
+        if crosses_object(surface.smooth, up, point):  # turned onto itself, a box's face can pull it far off
+            axes.append(("support normal", up, point))
+        else:
+            report["support_axis_rejected_because"] = "the axis misses the object"
     if not axes:
         report["rejected_because"] = "degenerate axis fit"
         return None, report

@@ -245,6 +245,19 @@ def test_real_carton_gets_its_back_from_its_box_faces(shared_data):
     assert len(free.meta["symmetry_planes"]) == 1
 
 
+def test_an_upright_axis_turned_far_off_a_box_is_not_swept():
+    # a cracker-box-like box on a table, seen at its broad face and top, silhouette off (the table chain):
+    # the axis along the table's normal, its point found by turning the scan onto itself, went 0.2-0.4 m
+    # off; about so far an axis a flat face looks like a huge ring and the box was swept as a cylinder
+    v, f = box_mesh((0.06, 0.16, 0.21))
+    v = v - [0.03, 0.08, 0.0]
+    scan = scan_mesh(v, f, distance=0.9, azimuth_deg=0.0, elevation_deg=48.0, seed=3)
+    done = symmetry_complete(Cloud(scan.points, viewpoint=scan.camera_position, meta={"support_plane": [0, 0, 1, 0]}),
+                             plane_layer=False, silhouette_free=False)
+    assert "rotation_axis" not in done.meta
+    assert done.meta["report"]["rotation"]["support_axis_rejected_because"] == "the axis misses the object"
+
+
 def test_rotation_axis_fitted_far_off_the_object_is_not_swept():
     # a box seen at one face and its top has two families of parallel normals: the line-complex fit
     # puts an axis far away, whose rings once took all memory
