@@ -121,6 +121,8 @@ METHODS: dict[str, tuple[str, Callable[[], Callable]]] = {
     "baseline": ("separate, plane + Euclidean clusters (defaults = scene-kinect.mlx)", lambda: separate_with()),
     "convexity": ("separate split=convexity, min_cluster_size=220 (tabletop.mlx)",
                   lambda: separate_with(split="convexity", min_cluster_size=220)),
+    "whole": ("the same with join_revolved=True (tabletop-complete.mlx: whole objects for completion)",
+              lambda: separate_with(split="convexity", min_cluster_size=220, join_revolved=True)),
 }
 
 

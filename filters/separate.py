@@ -9,8 +9,9 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import ConvexHull, Delaunay, QhullError, cKDTree
 
+from symfilter.filters._rotation import axis_point, axis_residual  # symmetry-complete's line geometry
 from symfilter.filters._segment import convexity_segments, median_spacing, row_ids
-from symfilter.filters._surface import perpendicular_basis
+from symfilter.filters._surface import fit_surface, perpendicular_basis
 from symfilter.plugin import Cloud, Length, Param, register, rel
 
 
@@ -220,6 +221,10 @@ def separate(
                                            "spacings of the scan.", range=(1.0, 100.0))] = 6.0,
     concavity_deg: Annotated[float, Param("Largest concave bend, in degrees, that split='convexity' still "
                                           "treats as one surface.", range=(0.0, 180.0))] = 10.0,
+    join_revolved: Annotated[bool, Param(
+        "With split='convexity', join neighbouring pieces again when together they are one upright body of "
+        "revolution that symmetry-complete's rotation accepts (a cup's outer wall and the inner wall seen "
+        "through its opening): whole objects for completion. Off for part labels such as mOSD's.")] = False,
 ) -> list[Cloud]:
     """Split a scene into the support plane and one layer per object standing on it.
 
@@ -314,7 +319,7 @@ def separate(
     if split == "convexity":
         patch_edge = patch_spacings * max(median_spacing(points[rest]), 1e-12)
         labels = _convex_objects(points[rest], cloud.viewpoint, plane, patch_edge, concavity_deg,
-                                 cluster_tolerance, min_cluster_size)
+                                 cluster_tolerance, min_cluster_size, join_revolved)
     else:
         labels = euclidean_clusters(points[rest], cluster_tolerance)
     count = int(labels.max()) + 1 if len(labels) else 0
@@ -405,13 +410,99 @@ def _inside_hull(outline: np.ndarray, query: np.ndarray, degenerate: bool) -> np
 
 
 def _convex_objects(points: np.ndarray, viewpoint: np.ndarray | None, plane: np.ndarray, voxel: float,
-                    concavity_deg: float, tolerance: float, min_points: int) -> np.ndarray:
+                    concavity_deg: float, tolerance: float, min_points: int, join_revolved: bool = False) -> np.ndarray:
     """(n,) object labels of the (n, 3) off-plane points: convexity segments (patches of edge ``voxel``)
-    within Euclidean clusters."""
+    within Euclidean clusters; with ``join_revolved``, neighbouring ones that make one upright body of
+    revolution joined again."""
     segments = convexity_segments(points, voxel=voxel, viewpoint=viewpoint, up=plane[:3],
                                   concavity_deg=concavity_deg, min_segment_points=min_points)
     clusters = euclidean_clusters(points, tolerance)
-    return row_ids(np.c_[clusters, segments])
+    labels = row_ids(np.c_[clusters, segments])
+    if join_revolved:
+        labels = _join_revolved(points, labels, clusters, viewpoint, plane, 2.0 * voxel)
+    return labels
+
+
+#: Median sine of the angle between a wall's normals and the planes through an upright axis (as
+#: symmetry-complete's max_axis_residual) above which pieces are not tried as one body of revolution.
+UPRIGHT_RESIDUAL = 0.12
+
+
+def _join_revolved(points: np.ndarray, labels: np.ndarray, clusters: np.ndarray, viewpoint: np.ndarray | None,
+                   plane: np.ndarray, reach: float) -> np.ndarray:
+    """(n,) labels with neighbouring pieces (within ``reach``, in one Euclidean cluster) joined while their
+    union is one body of revolution standing on ``plane``: its walls agree with one axis along the table's
+    normal, and symmetry-complete's rotation passes its ring tests on it (a cup's outer wall and the inner
+    wall seen through its opening). Two cans side by side, or a can on a box, share no such axis."""
+    up = plane[:3]
+    eye = viewpoint if viewpoint is not None else points.mean(axis=0) + up
+    normals = fit_surface(points, eye, 16).normals
+    walls = np.abs(normals @ up) < np.cos(np.radians(30.0))  # a level patch tells nothing of an upright axis
+    joined = labels.copy()
+    for cluster in np.unique(clusters):
+        pieces = [int(k) for k in np.unique(labels[clusters == cluster])]
+        if len(pieces) < 2:
+            continue
+        members = {k: np.flatnonzero(labels == k) for k in pieces}
+        trees = {k: cKDTree(points[members[k]]) for k in pieces}
+        groups = sorted(([k] for k in pieces), key=lambda g: (-len(members[g[0]]), g[0]))
+        while groups:
+            group = groups.pop(0)
+            grown = True
+            while grown:  # a few pieces per cluster
+                grown = False
+                for other in list(groups):
+                    near = any(np.isfinite(trees[k].query(points[members[other[0]]], distance_upper_bound=reach)[0]).any()
+                               for k in group)
+                    parts = [members[k] for k in group + other]
+                    if near and _one_body(points, normals, walls, parts, up) and _turns(points, parts, eye, plane):
+                        group = group + other
+                        groups.remove(other)
+                        grown = True
+            for k in group[1:]:
+                joined[members[k]] = group[0]
+    return np.unique(joined, return_inverse=True)[1].reshape(-1)
+
+
+def _one_body(points: np.ndarray, normals: np.ndarray, walls: np.ndarray, parts: list[np.ndarray],
+              up: np.ndarray) -> bool:
+    """Whether the parts (index arrays) can be one body of revolution about an axis along ``up``: the
+    walls' normals meet it, each part's too (a level part, such as a bowl's inner bottom, lies within)."""
+    union = np.concatenate(parts)
+    wall = union[walls[union]]
+    if len(wall) < 20 or len(wall) < 0.2 * len(union):
+        return False
+    centre = points[union].mean(axis=0)
+    point = axis_point(points[wall], normals[wall], up, centre)
+    if point is centre:  # too few steep normals to place the axis
+        return False
+    residual = np.zeros(len(points))
+    residual[wall] = axis_residual(points[wall], normals[wall], up, point)
+    if np.median(residual[wall]) > UPRIGHT_RESIDUAL:
+        return False
+    radial = points[wall] - point
+    reach = np.percentile(np.linalg.norm(radial - np.outer(radial @ up, up), axis=1), 95)
+    for part in parts:
+        part_wall = part[walls[part]]
+        if len(part_wall) >= 0.2 * len(part):
+            if np.median(residual[part_wall]) > UPRIGHT_RESIDUAL:
+                return False
+        else:
+            offset = points[part].mean(axis=0) - point
+            if np.linalg.norm(offset - (offset @ up) * up) > reach:
+                return False
+    return True
+
+
+def _turns(points: np.ndarray, parts: list[np.ndarray], eye: np.ndarray, plane: np.ndarray) -> bool:
+    """Whether symmetry-complete keeps a rotation of the parts' union (as tabletop-complete runs it:
+    a neighbour may hide part of it)."""
+    from symfilter.filters.symmetry_complete import symmetry_complete  # a filter of its own, imported late
+
+    union = Cloud(points[np.sort(np.concatenate(parts))], viewpoint=eye, meta={"support_plane": plane.tolist()})
+    done = symmetry_complete(union, max_planes=0, silhouette_free=False, fill_bottom=False, close_ends=False,
+                             plane_layer=False)
+    return "rotation_axis" in done.meta
 
 
 #: Share of a table-band island that must lie inside the outline of the objects around it to join them.

@@ -52,7 +52,8 @@ def chains() -> dict[str, Chain]:
                              _step("mesh", method="poisson")),
         "tabletop": chain_of(_step("separate", **TABLETOP)),
         # other objects may hide parts of each one: an empty silhouette pixel is no evidence there
-        "tabletop-complete": chain_of(_step("separate", **TABLETOP),
+        # whole objects for completion: a cup's inner wall joins its outer wall (mOSD labels them apart)
+        "tabletop-complete": chain_of(_step("separate", **TABLETOP, join_revolved=True),
                                       _step("symmetry-complete", silhouette_free=False, fill_bottom=True)),
         "mixed-meshlab": chain_of(
             "Remove Duplicate Vertices", _step("voxelize", voxel_size=rel(0.02)),

@@ -191,3 +191,41 @@ def test_a_slightly_concave_connection_counts_as_convex_within_the_tolerance():
                                  concavity_deg=2.0, **tolerance)
               for tolerance in ({"convex_tolerance_deg": 0.0}, {})]
     assert labels[0].max() > 0 and labels[1].max() == 0
+
+
+def test_join_revolved_makes_a_cup_whole(shared_data, tmp_path):
+    # the benchmark's small cup (065-b, tuning half) on its table, view 3: the convexity split cuts the
+    # inner wall seen through the opening from the outer wall (644 + 244 points); together they turn
+    # about one upright axis, which symmetry-complete's rotation accepts: one object of 888 points
+    from benchmarks.cases import find_objects, make_cases, prepare_case
+
+    objects, _ = find_objects(["065-b_cups"], shared=shared_data / "meshes", note=lambda _: None)
+    case = make_cases(objects, views=[3], conditions=["clean"])[0]
+    with np.load(prepare_case(case, str(tmp_path))["file"]) as data:
+        cloud = Cloud(data["points"], viewpoint=np.zeros(3))
+    parts = [len(c) for c in separate(cloud, split="convexity", min_cluster_size=220) if c.role == "object"]
+    whole = [len(c) for c in separate(cloud, split="convexity", min_cluster_size=220, join_revolved=True)
+             if c.role == "object"]
+    assert len(parts) == 2 and whole == [sum(parts)]
+
+
+def test_join_revolved_keeps_two_touching_cans_apart():
+    # side by side, two cans' walls meet no common upright axis (measured: 3800 + 3316 points either way)
+    from symfilter.measure import scan_mesh
+
+    sides, radius, height = 48, 0.035, 0.11
+    angle = 2 * np.pi * np.arange(sides) / sides
+    ring = radius * np.c_[np.cos(angle), np.sin(angle)]
+    i, j = np.arange(sides), (np.arange(sides) + 1) % sides
+    can_v = np.vstack([np.c_[ring, np.zeros(sides)], np.c_[ring, np.full(sides, height)], [[0, 0, height]]])
+    can_f = np.vstack([np.c_[np.full(sides, 2 * sides), sides + i, sides + j], np.c_[i, j, sides + j],
+                       np.c_[i, sides + j, sides + i]])
+    table_v = np.array([[-0.3, -0.3, 0], [0.4, -0.3, 0], [0.4, 0.3, 0], [-0.3, 0.3, 0]], float)
+    v = np.vstack([can_v, can_v + [2 * radius + 0.003, 0, 0], table_v])  # 3 mm apart: the split parts them
+    f = np.vstack([can_f, can_f + len(can_v), [[0, 1, 2], [0, 2, 3]] + 2 * np.array(len(can_v))])
+    scan = scan_mesh(v, f, distance=0.8, azimuth_deg=120.0, elevation_deg=40.0, seed=1)
+    cloud = Cloud(scan.points, viewpoint=scan.camera_position)
+    for join in (False, True):
+        objects = [c for c in separate(cloud, split="convexity", min_cluster_size=100, join_revolved=join)
+                   if c.role == "object"]
+        assert len(objects) == 2 and abs(len(objects[0]) - len(objects[1])) < 0.3 * len(objects[0])
