@@ -434,15 +434,18 @@ def _join_revolved(points: np.ndarray, labels: np.ndarray, clusters: np.ndarray,
     union is one body of revolution standing on ``plane``: its walls agree with one axis along the table's
     normal, and symmetry-complete's rotation passes its ring tests on it (a cup's outer wall and the inner
     wall seen through its opening). Two cans side by side, or a can on a box, share no such axis."""
+    pair = np.unique(np.c_[clusters, labels], axis=0)  # (cluster, piece) rows
+    shared = np.unique(pair[:, 0], return_counts=True)
+    split = shared[0][shared[1] >= 2]
+    if len(split) == 0 or len(points) < 20:  # no cluster was cut: nothing to join (and no normals to fit)
+        return labels
     up = plane[:3]
     eye = viewpoint if viewpoint is not None else points.mean(axis=0) + up
     normals = fit_surface(points, eye, 16).normals
     walls = np.abs(normals @ up) < np.cos(np.radians(30.0))  # a level patch tells nothing of an upright axis
     joined = labels.copy()
-    for cluster in np.unique(clusters):
-        pieces = [int(k) for k in np.unique(labels[clusters == cluster])]
-        if len(pieces) < 2:
-            continue
+    for cluster in split:
+        pieces = [int(k) for k in pair[pair[:, 0] == cluster, 1]]
         members = {k: np.flatnonzero(labels == k) for k in pieces}
         trees = {k: cKDTree(points[members[k]]) for k in pieces}
         groups = sorted(([k] for k in pieces), key=lambda g: (-len(members[g[0]]), g[0]))

@@ -229,3 +229,14 @@ def test_join_revolved_keeps_two_touching_cans_apart():
         objects = [c for c in separate(cloud, split="convexity", min_cluster_size=100, join_revolved=join)
                    if c.role == "object"]
         assert len(objects) == 2 and abs(len(objects[0]) - len(objects[1])) < 0.3 * len(objects[0])
+
+
+def test_join_revolved_on_a_bare_table_leaves_it_whole():
+    # all points on one plane: nothing stands on it, so there is nothing to join (it once fitted
+    # normals to zero points and raised)
+    rng = np.random.default_rng(0)
+    cloud = Cloud(np.c_[rng.uniform(-0.3, 0.3, (5000, 2)), np.full(5000, 1.0)], viewpoint=np.zeros(3))
+    layers = separate(cloud, split="convexity", min_cluster_size=220, join_revolved=True)
+    layers = layers if isinstance(layers, list) else [layers]
+    assert len(layers) == 1 and len(layers[0]) == 5000
+    assert "nothing separated" in layers[0].meta["report"]["warnings"][-1]
