@@ -238,11 +238,13 @@ def search_planes(judge: Judge, surface, additions, candidates: np.ndarray, exac
         """Keep a plane that passed its evidence tests if it is new and adds enough; say why not otherwise."""
         close = [k for k, (v, _) in enumerate(accepted) if abs(normal @ v) > np.cos(np.radians(MIN_PLANE_ANGLE_DEG))]
         if len(accepted) >= max_planes:
+            entry.pop("gain", None)  # a retry's: what it added alone is no longer the question
             entry["rejected_because"] = f"max_planes {max_planes} reached"
             return False
         if close:
-            entry["rejected_because"] = (f"within {MIN_PLANE_ANGLE_DEG:g} deg of kept plane {close[0]}: the same plane, "
-                                         "or a parallel mirror (no bounded object has two)")
+            entry.pop("gain", None)
+            entry["rejected_because"] = (f"within {MIN_PLANE_ANGLE_DEG:g} deg of kept plane {close[0]} (its 'kept' "
+                                         "number): the same plane, or a parallel mirror (no bounded object has two)")
             return False
         # planes compose with each other (a box's octants), not with the rotation: its sweep is whole
         from_planes = additions.mirror >= 0
@@ -260,6 +262,7 @@ def search_planes(judge: Judge, surface, additions, candidates: np.ndarray, exac
             return False
         entry.pop("rejected_because", None)
         entry["accepted"] = True
+        entry["kept"] = len(accepted)  # its index in meta["symmetry_planes"] and the mirror attribute
         accepted.append((normal, offset))
         return True
 
@@ -275,9 +278,9 @@ def search_planes(judge: Judge, surface, additions, candidates: np.ndarray, exac
         if box is not None and np.abs(box @ normal).max() > np.cos(np.radians(BOX_ANGLE_DEG)):
             # a mirror across a box's axis: the box's planar faces back it, as the rings back a rotation
             entry["box"] = True
-            limits = {"max_violation": max(max_violation, BOX_MAX_VIOLATION), "min_support": min(min_support, BOX_MIN_SUPPORT),
-                      "min_consistency": min(min_consistency, BOX_MIN_CONSISTENCY), "min_back_support": 1.0,
-                      "back_consistency": 1.0}
+            limits = {**limits, "max_violation": max(max_violation, BOX_MAX_VIOLATION),
+                      "min_support": min(min_support, BOX_MIN_SUPPORT),
+                      "min_consistency": min(min_consistency, BOX_MIN_CONSISTENCY)}
         rejected = _rejection(evidence.violation[rank], evidence.support[rank], evidence.consistency[rank],
                               limits, "box " if entry.get("box") else "")
         if rejected:

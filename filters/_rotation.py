@@ -287,8 +287,7 @@ def search_rotation(judge: Judge, surface, additions, *, max_axis_residual: floa
                 axes.append(("across the view", np.cross(sight, across), centre))
     if judge.support_plane is not None:
         up = judge.support_plane[:3]
-        centre = surface.smooth.mean(axis=0)
-        point = axis_point(surface.smooth, surface.normals, up, centre)
+        point = axis_point(surface.smooth, surface.normals, up, surface.smooth.mean(axis=0))
         # the table fixes the direction; the point, from noisy rim normals, needs the scan turned onto itself
         point = refine_rotation_axis(surface.smooth[probe], surface.normals[probe], surface.tree, surface.normals,
                                      up, point, 3.0 * additions.spacing, fixed_direction=True)[1]

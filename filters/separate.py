@@ -440,7 +440,7 @@ def _join_revolved(points: np.ndarray, labels: np.ndarray, clusters: np.ndarray,
     if len(split) == 0 or len(points) < 20:  # no cluster was cut: nothing to join (and no normals to fit)
         return labels
     up = plane[:3]
-    eye = viewpoint if viewpoint is not None else points.mean(axis=0) + up
+    eye = viewpoint if viewpoint is not None else np.zeros(3)  # symmetry-complete's own assumption (PCL's frame)
     normals = fit_surface(points, eye, 16).normals
     walls = np.abs(normals @ up) < np.cos(np.radians(30.0))  # a level patch tells nothing of an upright axis
     joined = labels.copy()
@@ -448,15 +448,16 @@ def _join_revolved(points: np.ndarray, labels: np.ndarray, clusters: np.ndarray,
         pieces = [int(k) for k in pair[pair[:, 0] == cluster, 1]]
         members = {k: np.flatnonzero(labels == k) for k in pieces}
         trees = {k: cKDTree(points[members[k]]) for k in pieces}
+        touching = {(a, b) for a in pieces for b in pieces if a < b and  # once per cluster: a few pieces
+                    np.isfinite(trees[a].query(points[members[b]], distance_upper_bound=reach)[0]).any()}
         groups = sorted(([k] for k in pieces), key=lambda g: (-len(members[g[0]]), g[0]))
         while groups:
             group = groups.pop(0)
             grown = True
-            while grown:  # a few pieces per cluster
+            while grown:
                 grown = False
                 for other in list(groups):
-                    near = any(np.isfinite(trees[k].query(points[members[other[0]]], distance_upper_bound=reach)[0]).any()
-                               for k in group)
+                    near = any((min(k, other[0]), max(k, other[0])) in touching for k in group)
                     parts = [members[k] for k in group + other]
                     if near and _one_body(points, normals, walls, parts, up) and _turns(points, parts, eye, plane):
                         group = group + other

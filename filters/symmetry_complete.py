@@ -170,7 +170,7 @@ def symmetry_complete(
             max_axis_violation=max_axis_violation, min_gain=min_gain, close_ends=close_ends)
     accepted: list = []
     report["planes"], report["candidates"] = [], 0
-    if rotation_axis is None:
+    if rotation_axis is None and max_planes > 0:
         probe = np.arange(0, len(points), max(1, len(points) // FINE_PROBE))
         candidates, exact = candidate_directions(surface.normals[probe], surface.smooth[probe], support_plane, directions)
         accepted, report["planes"], report["candidates"] = search_planes(

@@ -90,6 +90,18 @@ def test_flat_unseen_base_is_closed_and_an_open_top_is_not():
     assert len(lid) == 0 and cup.meta["report"]["rotation"]["caps"] == 0
 
 
+def test_flat_ends_are_closed_with_a_support_plane_too():
+    # a can lying on a table (axis along x): its far end is flat and unseen. The table's own axis was
+    # once placed in the variable that marks a ball, so with a support plane no end was ever closed
+    v, f = cylinder_mesh()
+    v = v[:, [2, 1, 0]] - [0.06, 0.0, -0.04]  # axis along x, resting on z = 0
+    scan = scan_mesh(v, f, distance=0.9, azimuth_deg=60.0, elevation_deg=35.0, seed=3)
+    done = symmetry_complete(Cloud(scan.points, viewpoint=scan.camera_position, meta={"support_plane": [0, 0, 1, 0]}),
+                             plane_layer=False)
+    rotation = done.meta["report"]["rotation"]
+    assert rotation.get("accepted") and rotation["caps"] > 0
+
+
 def sphere_mesh(radius=0.05, subdivisions=3) -> tuple[np.ndarray, np.ndarray]:
     import open3d as o3d
 
@@ -223,6 +235,8 @@ def test_a_box_seen_low_gets_its_third_mirror_once_the_other_two_are_kept():
     assert len(kept) == 3 and all(p.get("box") for p in kept)
     order = [p["normal"] for p in done.meta["symmetry_planes"]]
     assert not np.allclose(kept[0]["normal"], order[0])  # the first candidate was kept last
+    assert all(np.allclose(p["normal"], order[p["kept"]]) for p in kept)  # the report names it by that number
+    assert all("gain" not in p for p in done.meta["report"]["planes"] if "of kept plane" in p.get("rejected_because", ""))
     assert after["fscore"] > 0.95 and after["unseen_recall"] > 0.9
     _, free, _, free_after = scan_and_score(box_mesh(), azimuth=30.0, elevation=20.0, boxes=False)
     assert len(free.meta["symmetry_planes"]) == 2 and free_after["unseen_recall"] < 0.5
