@@ -12,6 +12,7 @@ from scipy.spatial import ConvexHull, Delaunay, QhullError, cKDTree
 from symfilter.filters._rotation import axis_point, axis_residual  # symmetry-complete's line geometry
 from symfilter.filters._segment import convexity_segments, median_spacing, row_ids
 from symfilter.filters._surface import fit_surface, perpendicular_basis
+from symfilter.filters.symmetry_complete import symmetry_complete
 from symfilter.plugin import Cloud, Length, Param, register, rel
 
 
@@ -501,8 +502,6 @@ def _one_body(points: np.ndarray, normals: np.ndarray, walls: np.ndarray, parts:
 def _turns(points: np.ndarray, parts: list[np.ndarray], eye: np.ndarray, plane: np.ndarray) -> bool:
     """Whether symmetry-complete keeps a rotation of the parts' union (as tabletop-complete runs it:
     a neighbour may hide part of it)."""
-    from symfilter.filters.symmetry_complete import symmetry_complete  # a filter of its own, imported late
-
     union = Cloud(points[np.sort(np.concatenate(parts))], viewpoint=eye, meta={"support_plane": plane.tolist()})
     done = symmetry_complete(union, max_planes=0, silhouette_free=False, fill_bottom=False, close_ends=False,
                              plane_layer=False)
