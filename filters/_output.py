@@ -15,7 +15,7 @@ class Additions:
     """Synthesized points kept so far, merged on a grid of the point spacing.
 
     Attributes: ``points`` (m, 3), ``normals`` (m, 3), ``mirror`` (m,) int (plane index; -1 rotation,
-    -2 footprint), ``source`` (m,) int (index of the observed point it came from, -1 none), ``merged``.
+    -2 footprint, -3 a box's lid), ``source`` (m,) int (index of the observed point it came from, -1 none), ``merged``.
     """
 
     def __init__(self, observed: np.ndarray, spacing: float):

@@ -338,3 +338,67 @@ def candidate_directions(normals: np.ndarray, points: np.ndarray, support_plane:
     stacked = np.vstack([p for p in parts if len(p)])
     stacked = stacked[np.linalg.norm(stacked, axis=1) > 1e-9]
     return unique_directions(stacked), len(faces)
+
+
+def box_lids(judge: Judge, additions, smooth: np.ndarray, normals: np.ndarray,
+             accepted: list[tuple[np.ndarray, float]], max_violation: float) -> int:
+    """Close the unseen flat ends of a box whose four walls two kept perpendicular mirrors made, along the
+    axis no kept mirror crosses (a carton's base when no table shows it): where the walls (``smooth`` (n, 3), ``normals`` (n, 3) and the planes'
+    additions) run straight into an end with nothing beyond it (a gable roof goes on), a rectangle of
+    their cross-section there, kept where the camera could not see; returns the points added."""
+    spacing = additions.spacing
+    from_planes = additions.mirror >= 0
+    points = np.vstack([smooth, additions.points[from_planes]])
+    point_normals = np.vstack([normals, additions.normals[from_planes]])
+    added = 0
+    for i in range(len(accepted)):
+        for j in range(i + 1, len(accepted)):
+            first, second = accepted[i][0], accepted[j][0]
+            if abs(first @ second) > np.sin(np.radians(2.0 * BOX_ANGLE_DEG)):
+                continue
+            second = second - (second @ first) * first
+            second = second / np.linalg.norm(second)
+            axis = np.cross(first, second)
+            if any(abs(normal @ axis) > np.cos(np.radians(MIN_PLANE_ANGLE_DEG)) for normal, _ in accepted):
+                continue  # a kept mirror across this axis already maps one end onto the other
+            for lid, lid_normal in _wall_ends(points, point_normals, axis, first, second, spacing):
+                if judge.support_plane is not None and lid_normal @ judge.support_plane[:3] < -0.5:
+                    continue  # the base on a known support: the footprint closes it where the box touches
+                lid_normals = np.tile(lid_normal, (len(lid), 1))
+                kind, _, violation = judge.classify(lid, lid_normals)
+                if violation.mean() > max_violation or (kind == HIDDEN).mean() < 0.5:
+                    continue
+                hidden = kind == HIDDEN
+                added += additions.add(lid[hidden], lid_normals[hidden], -3, np.full(int(hidden.sum()), -1))
+    return added
+
+
+def _wall_ends(points: np.ndarray, normals: np.ndarray, axis: np.ndarray, first: np.ndarray, second: np.ndarray,
+               spacing: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Rectangles (points (m, 3), outward normal (3,)) across ``axis`` at each end of the walls (points
+    (n, 3) whose ``normals`` are near perpendicular to it) that nothing passes; their extent along
+    ``first`` and ``second`` is the walls' there."""
+    heights = points @ axis
+    wall = np.abs(normals @ axis) < 0.3
+    if wall.sum() < 10:
+        return []
+    wall_heights = np.sort(heights[wall])
+    steps = np.diff(wall_heights) <= 1.5 * spacing
+    run = steps[:-1] & steps[1:]  # where the walls run on without gaps (not one stray noisy point)
+    if not run.any():
+        return []
+    lids = []
+    for sign, end in ((-1.0, wall_heights[:-2][run][0]), (1.0, wall_heights[2:][run][-1])):
+        if (sign * (heights - end) > 1.5 * spacing).sum() > 3:
+            continue  # the object goes on past its walls (a gable, a lid's rim)
+        near = wall & (np.abs(heights - end) <= 3.0 * spacing)
+        if near.sum() < 10:
+            continue
+        across = np.c_[points[near] @ first, points[near] @ second]
+        low, high = across.min(axis=0), across.max(axis=0)
+        if np.any(high - low < 3.0 * spacing):
+            continue
+        grid = np.stack(np.meshgrid(*(np.arange(lo + 0.5 * spacing, hi, spacing) for lo, hi in zip(low, high)),
+                                    indexing="ij"), axis=-1).reshape(-1, 2)
+        lids.append((end * axis + grid[:, :1] * first + grid[:, 1:] * second, sign * axis))
+    return lids

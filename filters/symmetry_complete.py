@@ -9,7 +9,7 @@ import numpy as np
 
 from symfilter.filters._evidence import Judge
 from symfilter.filters._output import Additions, footprint, plane_quads, with_added
-from symfilter.filters._planes import FINE_PROBE, candidate_directions, search_planes
+from symfilter.filters._planes import FINE_PROBE, box_lids, candidate_directions, search_planes
 from symfilter.filters._rotation import search_rotation
 from symfilter.filters._surface import fit_surface
 from symfilter.filters._view import DepthView
@@ -66,8 +66,9 @@ def symmetry_complete(
         range=(0.0, 1.0))] = 0.05,
     close_ends: Annotated[bool, Param(
         "Close a kept rotation's flat unseen end with a disc where the camera could not see, when its other "
-        "end is seen closed (a can's base under a seen lid); rounded ends, open cups and an end on the support "
-        "plane are left alone.")] = True,
+        "end is seen closed (a can's base under a seen lid), and a box's walls, made by two kept perpendicular "
+        "mirrors, with a lid where they end unseen (a carton's base); rounded ends, open cups, a roof and an "
+        "end on the support plane are left alone.")] = True,
     boxes: Annotated[bool, Param(
         "Judge a mirror across a box's axes by the box: when two planar faces near perpendicular hold most of "
         "the view, its three mid-planes are candidates too, such a plane may have 5% of its points in seen-empty "
@@ -88,7 +89,8 @@ def symmetry_complete(
     """Complete an object by the symmetries its single view supports, and only those.
 
     Every output point has ``synthesized`` (0 observed, 1 added) and ``mirror`` (index into
-    ``meta["symmetry_planes"]``; -1 for observed points, the rotation and the footprint). Observed
+    ``meta["symmetry_planes"]``; -1 for observed points and the rotation, -2 the footprint, -3 a box's
+    lids). Observed
     points are returned unchanged; added points are merged on a grid of the input's point spacing.
 
     Notes
@@ -118,7 +120,9 @@ def symmetry_complete(
        (a box), its three mid-planes join the candidates and a plane across its axes is judged by
        looser limits (its back plane maps only the side faces onto the scan, and a real carton's
        bulged edges land a little in front); one that adds too little alone is asked again once
-       the others are kept (the third mirror adds the faces the first two made).
+       the others are kept (the third mirror adds the faces the first two made). When two kept
+       mirrors are perpendicular and none crosses their common axis, the walls they made get a lid
+       at each end they run straight into unseen (a carton's base; a gable roof goes on and gets none).
     4. With a support plane (from ``separate``), space under it is seen empty, and the object's
        footprint on it closes the bottom (the thesis's future work): inside its outline, where it
        touches the plane (a can's base, a ball's cap, not a ball's shadow).
@@ -177,6 +181,9 @@ def symmetry_complete(
             judge, surface, additions, candidates, exact, max_planes=max_planes, max_violation=max_violation,
             min_support=min_support, min_consistency=min_consistency, min_gain=min_gain,
             min_back_support=min_back_support, back_consistency=back_consistency, boxes=boxes)
+        if close_ends and len(accepted) >= 2:
+            report["lid_points"] = box_lids(judge, additions, surface.smooth, surface.normals, accepted,
+                                            max_axis_violation)
     # else no mirror: the sweep and its flat ends already close a body of revolution, and the one
     # mirror it has (across the axis) is ill-fixed by one view (a wall mirrored onto itself fixes no
     # offset: one was 17 mm off on a soup can); tuning half: +0.43 in summed F@1 %, none worse

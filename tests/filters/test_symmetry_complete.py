@@ -238,8 +238,33 @@ def test_a_box_seen_low_gets_its_third_mirror_once_the_other_two_are_kept():
     assert all(np.allclose(p["normal"], order[p["kept"]]) for p in kept)  # the report names it by that number
     assert all("gain" not in p for p in done.meta["report"]["planes"] if "of kept plane" in p.get("rejected_because", ""))
     assert after["fscore"] > 0.95 and after["unseen_recall"] > 0.9
-    _, free, _, free_after = scan_and_score(box_mesh(), azimuth=30.0, elevation=20.0, boxes=False)
+    _, free, _, free_after = scan_and_score(box_mesh(), azimuth=30.0, elevation=20.0, boxes=False, close_ends=False)
     assert len(free.meta["symmetry_planes"]) == 2 and free_after["unseen_recall"] < 0.5
+
+
+def gable_carton_mesh(width=0.095, depth=0.07, height=0.19, ridge=0.03) -> tuple[np.ndarray, np.ndarray]:
+    """A milk carton: walls width (x) x depth (y) x height (z) under a gable roof whose ridge runs along x."""
+    gable = np.array([[-depth / 2, 0.0], [depth / 2, 0.0], [depth / 2, height], [0.0, height + ridge],
+                      [-depth / 2, height]])
+    i = np.arange(5)
+    v = np.vstack([np.c_[np.full(5, x), gable] for x in (-width / 2, width / 2)])
+    caps = np.array([[0, 1, 2], [0, 2, 4], [4, 2, 3]])
+    f = np.vstack([caps[:, ::-1], caps + 5, np.c_[i, (i + 1) % 5, 5 + (i + 1) % 5], np.c_[i, 5 + (i + 1) % 5, 5 + i]])
+    return v, f
+
+
+def test_a_box_with_two_mirrors_gets_a_lid_where_its_walls_end_unseen():
+    # a carton seen 20 deg from above, box mode off: the mirrors between its walls are kept, the one
+    # across its height is not (the roof); its walls run straight into the unseen base, which gets a
+    # lid, and their other end runs on into the roof, which gets none. Measured: 2 planes, 1,970 lid
+    # points, all at z = 0 within 3e-5; unseen recall 0.772 -> 0.901, F 0.854 -> 0.895
+    _, open_, _, open_after = scan_and_score(gable_carton_mesh(), elevation=20.0, boxes=False, close_ends=False)
+    _, done, _, after = scan_and_score(gable_carton_mesh(), elevation=20.0, boxes=False)
+    assert len(done.meta["symmetry_planes"]) == 2 and done.meta["report"]["lid_points"] > 1000
+    lid = done.points[done.attrs["mirror"] == -3]
+    assert len(lid) == done.meta["report"]["lid_points"] and np.abs(lid[:, 2]).max() < 1e-3  # the base only
+    assert after["unseen_recall"] > open_after["unseen_recall"] + 0.1 and after["fscore"] > open_after["fscore"]
+    assert "lid_points" not in open_.meta["report"]
 
 
 def test_real_carton_gets_its_back_from_its_box_faces(shared_data):
@@ -257,6 +282,14 @@ def test_real_carton_gets_its_back_from_its_box_faces(shared_data):
     assert np.percentile(added[:, 2], 90) > np.percentile(scan.points[:, 2], 90) + 0.03  # behind the front: the back
     free = symmetry_complete(cloud, plane_layer=False, boxes=False)
     assert len(free.meta["symmetry_planes"]) == 1
+    # no table shows its base: its walls end there, unseen, and get a lid (4,485 points, the base's
+    # 0.107 m x 0.12 m; the gable roof goes on past the walls' top and gets none)
+    lid = done.points[done.attrs["mirror"] == -3]
+    assert done.meta["report"]["lid_points"] == len(lid) > 3000
+    axis = np.cross(*[np.asarray(p["normal"]) for p in done.meta["symmetry_planes"]])
+    heights = done.points @ axis
+    assert np.ptp(lid @ axis) < 0.003 and (abs(np.median(lid @ axis) - heights.min()) < 0.003
+                                           or abs(np.median(lid @ axis) - heights.max()) < 0.003)
 
 
 def test_an_upright_axis_turned_far_off_a_box_is_not_swept():
@@ -279,7 +312,9 @@ def test_rotation_axis_fitted_far_off_the_object_is_not_swept():
     scan = scan_mesh(v - [0.1, 0.05, 0.0], f, distance=0.9, azimuth_deg=0.0, elevation_deg=40.0, seed=3)
     done = symmetry_complete(Cloud(scan.points, viewpoint=scan.camera_position), plane_layer=False)
     assert done.meta["report"]["rotation"].get("fit_rejected_because") == "the fitted axis misses the object"
-    assert len(done) < 3 * len(scan.points)
+    # its two mirrors and the lids on both unseen ends (the side faces) make the box, and nothing more
+    assert len(done) < 6 * len(scan.points) and done.meta["report"]["lid_points"] > 0
+    assert np.all(np.abs(done.points) <= [0.1 + 0.003, 0.05 + 0.003, 0.15 + 0.003]) and done.points[:, 2].min() > -0.003
 
 
 def test_asymmetric_block_is_refused():
