@@ -5,6 +5,7 @@ mirror-complete reuses ``reflect`` and ``plane_difference``)."""
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from symfilter.filters._evidence import Evidence, Judge
 from symfilter.filters._surface import perpendicular_basis
@@ -342,14 +343,16 @@ def candidate_directions(normals: np.ndarray, points: np.ndarray, support_plane:
 
 def box_lids(judge: Judge, additions, smooth: np.ndarray, normals: np.ndarray,
              accepted: list[tuple[np.ndarray, float]], max_violation: float) -> int:
-    """Close the unseen flat ends of a box whose four walls two kept perpendicular mirrors made, along the
-    axis no kept mirror crosses (a carton's base when no table shows it): where the walls (``smooth`` (n, 3), ``normals`` (n, 3) and the planes'
-    additions) run straight into an end with nothing beyond it (a gable roof goes on), a rectangle of
-    their cross-section there, kept where the camera could not see; returns the points added."""
+    """Close the unseen flat ends of a box whose four walls two kept perpendicular mirrors made (a carton's
+    base when no table shows it, a box's two side faces seen edge-on): where the walls (``smooth`` (n, 3),
+    ``normals`` (n, 3) and the planes' additions) run straight into an end with nothing beyond it (a gable
+    roof goes on), a rectangle of their cross-section there, unless most of it is there already (seen, or
+    mirrored from the other end), kept where the camera could not see; returns the points added."""
     spacing = additions.spacing
     from_planes = additions.mirror >= 0
     points = np.vstack([smooth, additions.points[from_planes]])
     point_normals = np.vstack([normals, additions.normals[from_planes]])
+    existing = cKDTree(points)
     added = 0
     for i in range(len(accepted)):
         for j in range(i + 1, len(accepted)):
@@ -359,11 +362,11 @@ def box_lids(judge: Judge, additions, smooth: np.ndarray, normals: np.ndarray,
             second = second - (second @ first) * first
             second = second / np.linalg.norm(second)
             axis = np.cross(first, second)
-            if any(abs(normal @ axis) > np.cos(np.radians(MIN_PLANE_ANGLE_DEG)) for normal, _ in accepted):
-                continue  # a kept mirror across this axis already maps one end onto the other
             for lid, lid_normal in _wall_ends(points, point_normals, axis, first, second, spacing):
                 if judge.support_plane is not None and lid_normal @ judge.support_plane[:3] < -0.5:
                     continue  # the base on a known support: the footprint closes it where the box touches
+                if np.isfinite(existing.query(lid, distance_upper_bound=3.0 * spacing)[0]).mean() > 0.5:
+                    continue  # that end is there already: seen, or mirrored from the other end
                 lid_normals = np.tile(lid_normal, (len(lid), 1))
                 kind, _, violation = judge.classify(lid, lid_normals)
                 if violation.mean() > max_violation or (kind == HIDDEN).mean() < 0.5:
