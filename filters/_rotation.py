@@ -113,17 +113,18 @@ def axis_residual(points: np.ndarray, normals: np.ndarray, direction: np.ndarray
 
 
 def axis_point(points: np.ndarray, normals: np.ndarray, direction: np.ndarray, point: np.ndarray,
-               use: np.ndarray | None = None) -> np.ndarray:
+               use: np.ndarray | None = None, fallback: bool = True) -> np.ndarray | None:
     """The point where the normals that cross an axis of ``direction`` steeply meet it, seen along the
     axis: least-squares intersection of 2D lines (the line complex fit leans on noisy rim normals).
-    ``point`` is the fallback and fixes the height."""
+    ``point`` fixes the height, and is returned when fewer than 20 normals are steep (None without
+    ``fallback``)."""
     across = normals - (normals @ direction)[:, None] * direction
     length = np.linalg.norm(across, axis=1)
     steep = length > 0.9
     if use is not None:
         steep &= use
     if steep.sum() < 20:
-        return point
+        return point if fallback else None
     first, second = perpendicular_basis(direction)
     flat = np.c_[points[steep] @ first, points[steep] @ second]
     flat_normals = np.c_[across[steep] @ first, across[steep] @ second] / length[steep, None]

@@ -477,20 +477,20 @@ def _one_body(points: np.ndarray, normals: np.ndarray, walls: np.ndarray, parts:
     wall = union[walls[union]]
     if len(wall) < 20 or len(wall) < 0.2 * len(union):
         return False
-    centre = points[union].mean(axis=0)
-    point = axis_point(points[wall], normals[wall], up, centre)
-    if point is centre:  # too few steep normals to place the axis
+    point = axis_point(points[wall], normals[wall], up, points[union].mean(axis=0), fallback=False)
+    if point is None:  # too few steep normals to place the axis
         return False
-    residual = np.zeros(len(points))
-    residual[wall] = axis_residual(points[wall], normals[wall], up, point)
-    if np.median(residual[wall]) > UPRIGHT_RESIDUAL:
+    residual = axis_residual(points[wall], normals[wall], up, point)  # (len(wall),), in the order of ``wall``
+    if np.median(residual) > UPRIGHT_RESIDUAL:
         return False
     radial = points[wall] - point
     reach = np.percentile(np.linalg.norm(radial - np.outer(radial @ up, up), axis=1), 95)
-    for part in parts:
+    start = 0
+    for part in parts:  # ``wall`` lists each part's wall points in turn, as ``union`` lists the parts
         part_wall = part[walls[part]]
+        part_residual, start = residual[start:start + len(part_wall)], start + len(part_wall)
         if len(part_wall) >= 0.2 * len(part):
-            if np.median(residual[part_wall]) > UPRIGHT_RESIDUAL:
+            if np.median(part_residual) > UPRIGHT_RESIDUAL:
                 return False
         else:
             offset = points[part].mean(axis=0) - point
