@@ -305,7 +305,7 @@ def search_rotation(judge: Judge, surface, additions, *, max_axis_residual: floa
         residual = float(np.median(axis_residual(surface.smooth, surface.normals, direction, point)))
         trial = {"axis": source, "direction": direction.tolist(), "point": point.tolist(), "residual": residual}
         if residual > max_axis_residual:
-            trial["rejected_because"] = f"residual {residual:.3f} > max_axis_residual {max_axis_residual}"
+            trial["rejected_because"] = f"residual {residual:.3f} > {max_axis_residual:.3f} (max_axis_residual and the noise)"
             trial["merit"] = -np.inf
         else:
             # profile cells of a few spacings average the depth noise along the observed profile

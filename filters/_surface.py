@@ -61,3 +61,10 @@ def perpendicular_basis(vector: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     first = np.cross(vector, helper)
     first /= np.linalg.norm(first)
     return first, np.cross(vector, first)
+
+
+def normal_noise(noise: float, spacing: float, neighbours: int) -> float:
+    """Standard deviation (radians) of a ``neighbours``-point plane fit's normal under depth ``noise``:
+    2 sqrt(pi) noise / (spacing k), the slope error of a least-squares plane over a disc of k points
+    at that ``spacing`` (its radius spacing sqrt(k / pi))."""
+    return 2.0 * np.sqrt(np.pi) * noise / (max(spacing, 1e-12) * neighbours)

@@ -11,7 +11,7 @@ from symfilter.filters._evidence import Judge
 from symfilter.filters._output import Additions, footprint, plane_quads, with_added
 from symfilter.filters._planes import FINE_PROBE, box_lids, candidate_directions, search_planes
 from symfilter.filters._rotation import search_rotation
-from symfilter.filters._surface import fit_surface
+from symfilter.filters._surface import fit_surface, normal_noise
 from symfilter.filters._view import DepthView
 from symfilter.plugin import Cloud, Param, register
 
@@ -57,7 +57,8 @@ def symmetry_complete(
         "Also try a rotation axis (bodies of revolution: cans, cups, balls) before mirror planes.")] = True,
     max_axis_residual: Annotated[float, Param(
         "Refuse a rotation axis whose median normal deviation (sine of the angle to the plane through "
-        "the axis) exceeds this.", range=(0.0, 1.0))] = 0.12,
+        "the axis) exceeds this, widened in quadrature by what the measured depth noise alone gives.",
+        range=(0.0, 1.0))] = 0.12,
     min_rings: Annotated[float, Param(
         "Refuse a rotation unless this share of the swept surface lies on rings whose visible part agrees "
         "with the scan (the rings of a handle do not).", range=(0.0, 1.0))] = 0.8,
@@ -169,9 +170,14 @@ def symmetry_complete(
 
     rotation_axis = None
     if rotation:
+        # depth noise alone tilts each fitted normal off the plane through a true axis: the median of
+        # that one-sided deviation is 0.674 of the normals' spread; the limit grows by it in quadrature
+        residual_limit = float(np.hypot(max_axis_residual,
+                                        0.674 * normal_noise(surface.noise, spacing, NEIGHBOURS)))
         rotation_axis, report["rotation"] = search_rotation(
-            judge, surface, additions, max_axis_residual=max_axis_residual, min_rings=min_rings,
+            judge, surface, additions, max_axis_residual=residual_limit, min_rings=min_rings,
             max_axis_violation=max_axis_violation, min_gain=min_gain, close_ends=close_ends)
+        report["rotation"]["residual_limit"] = residual_limit
     accepted: list = []
     report["planes"], report["candidates"] = [], 0
     if rotation_axis is None and max_planes > 0:

@@ -433,3 +433,25 @@ def test_samples_stay_complete(sample_runs, name, least):
     mesh = load(f"samples/meshes/{name}.ply")
     gt = sample_surface(mesh.points, mesh.faces, 16384, seed=0)
     assert evaluate(cloud.points, gt, tau=0.01, gt_mesh=(mesh.points, mesh.faces))["fscore"] >= least
+
+
+def test_normal_noise_predicts_the_spread_of_plane_fit_normals():
+    # a flat grid at 2 mm with 0.5 mm depth noise: each 16-point fit's normal tilts by one component
+    # of sd 0.052 rad, measured; the formula gives 0.055 (for the true noise)
+    from symfilter.filters._surface import fit_surface, normal_noise
+
+    grid = np.mgrid[0:0.3:0.002, 0:0.3:0.002].reshape(2, -1).T
+    noisy = np.c_[grid, 0.9 + np.random.default_rng(0).normal(0.0, 0.0005, len(grid))]
+    surface = fit_surface(noisy, np.zeros(3), 16)
+    tilt = np.arccos(np.clip(np.abs(surface.normals[:, 2]), 0.0, 1.0))
+    component = np.sqrt(np.mean(tilt**2) / 2.0)
+    assert 0.85 < component / normal_noise(0.0005, 0.002, 16) < 1.15
+
+
+def test_the_axis_residual_limit_grows_with_the_depth_noise_only():
+    # measured: clean residual 0.003, limit 0.1201; Kinect noise (0.84 mm at 1.8 mm spacing) residual
+    # 0.067, limit 0.140
+    clean = scan_and_score(cylinder_mesh())[1].meta["report"]["rotation"]
+    noisy = scan_and_score(cylinder_mesh(), noise="kinect")[1].meta["report"]["rotation"]
+    assert clean["residual_limit"] < 0.121 and noisy["residual_limit"] > clean["residual_limit"] + 0.002
+    assert noisy["residual"] > clean["residual"]
