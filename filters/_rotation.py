@@ -135,9 +135,10 @@ def axis_point(points: np.ndarray, normals: np.ndarray, direction: np.ndarray, p
 
 
 def profile_of(points: np.ndarray, normals: np.ndarray, direction: np.ndarray, point: np.ndarray,
-               cell: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+               cell: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The (height, radius) profile (k, 2) of points about an axis on a grid of ``cell``, the
-    (axial, radial) components (k, 2) of the mean normal of each cell, and one point of each cell (k,)."""
+    (axial, radial) components (k, 2) of the mean normal of each cell, one point of each cell (k,)
+    and how many points each cell holds (k,)."""
     relative = points - point
     height = relative @ direction
     radial = relative - height[:, None] * direction
@@ -150,7 +151,7 @@ def profile_of(points: np.ndarray, normals: np.ndarray, direction: np.ndarray, p
     sums = np.zeros((len(counts), 4))
     np.add.at(sums, inverse, np.c_[height, radius, normal_hr])
     means = sums / counts[:, None]
-    return means[:, :2], means[:, 2:], first
+    return means[:, :2], means[:, 2:], first, counts
 
 
 def sweep(profile: np.ndarray, profile_normals: np.ndarray, direction: np.ndarray, point: np.ndarray,
@@ -246,6 +247,7 @@ def crosses_object(points: np.ndarray, direction: np.ndarray, point: np.ndarray)
 
 
 def search_rotation(judge: Judge, surface, additions, *, max_axis_residual: float, min_rings: float,
+                    rings_share_of: str = "observed",
                     max_axis_violation: float, min_gain: float, close_ends: bool = True):
     """Try a rotation axis; returns ((direction, point) or None, report).
 
@@ -309,11 +311,11 @@ def search_rotation(judge: Judge, surface, additions, *, max_axis_residual: floa
             trial["merit"] = -np.inf
         else:
             # profile cells of a few spacings average the depth noise along the observed profile
-            profile, profile_normals, profile_source = profile_of(surface.smooth, surface.normals, direction, point,
-                                                                  PROFILE_CELL * spacing)
+            profile, profile_normals, profile_source, cell_points = profile_of(
+                surface.smooth, surface.normals, direction, point, PROFILE_CELL * spacing)
             # judge the rings on a sweep at twice the spacing, then sweep the kept ones at the spacing
             ring_ok, share_kept, bad, unseen = judge_rings(judge, profile, profile_normals, direction, point,
-                                                           2.0 * spacing)
+                                                           2.0 * spacing, cell_points, rings_share_of)
             rings = len(profile)
             trial.update(rings=rings, rings_kept=int(ring_ok.sum()), kept_share=share_kept, violation=bad,
                          unseen=unseen, merit=share_kept - 10.0 * bad + unseen)
@@ -407,11 +409,15 @@ def close_flat_ends(judge: Judge, additions, profile: np.ndarray, profile_normal
 
 
 def judge_rings(judge: Judge, profile: np.ndarray, profile_normals: np.ndarray, direction: np.ndarray,
-                point: np.ndarray, step: float) -> tuple[np.ndarray, float, float]:
+                point: np.ndarray, step: float, cell_points: np.ndarray,
+                share_of: str = "observed") -> tuple[np.ndarray, float, float, float]:
     """Sweep a profile every ``step`` and judge it ring by ring: which rings (k,) agree with the scan
-    (``RING_AGREEMENT`` of their testable points land on it with agreeing normals), the share of
-    the swept points on those rings, their mean violation, and the share of them the camera could
-    not see (what the sweep adds)."""
+    (``RING_AGREEMENT`` of their testable points land on it with agreeing normals), the share of the
+    observed points (``cell_points`` (k,) per profile cell; of the swept ones with ``share_of`` 'swept')
+    on those rings, the kept rings' mean
+    violation, and the share of their swept points the camera could not see (what the sweep adds).
+    Counted by observed points, not swept ones: a mug's handle sweeps wide rings that do not revolve,
+    but it is a small part of what the camera saw, and only the kept rings are swept."""
     swept, swept_normals, owner = sweep(profile, profile_normals, direction, point, step)
     kind, agree, violation = judge.classify(swept, swept_normals)
     rings = len(profile)
@@ -421,11 +427,13 @@ def judge_rings(judge: Judge, profile: np.ndarray, profile_normals: np.ndarray, 
     kept = ring_ok[owner]
     if not kept.any():
         return ring_ok, 0.0, 1.0, 0.0
-    return ring_ok, float(kept.mean()), float(violation[kept].mean()), float((kind[kept] == HIDDEN).mean())
+    share = float(cell_points[ring_ok].sum() / max(cell_points.sum(), 1)) if share_of == "observed" else float(kept.mean())
+    return ring_ok, share, float(violation[kept].mean()), float((kind[kept] == HIDDEN).mean())
 
 
 def ring_share(judge: Judge, surface, direction: np.ndarray, point: np.ndarray, spacing: float) -> float:
     """Share of a coarse sweep (four times the spacing) on rings that agree with the scan: a cheap
     first look before the axis is refined."""
-    profile, profile_normals, _ = profile_of(surface.smooth, surface.normals, direction, point, 2.0 * spacing)
-    return judge_rings(judge, profile, profile_normals, direction, point, 4.0 * spacing)[1]
+    profile, profile_normals, _, cell_points = profile_of(surface.smooth, surface.normals, direction, point,
+                                                         2.0 * spacing)
+    return judge_rings(judge, profile, profile_normals, direction, point, 4.0 * spacing, cell_points)[1]

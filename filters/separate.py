@@ -504,7 +504,7 @@ def _turns(points: np.ndarray, parts: list[np.ndarray], eye: np.ndarray, plane: 
     a neighbour may hide part of it)."""
     union = Cloud(points[np.sort(np.concatenate(parts))], viewpoint=eye, meta={"support_plane": plane.tolist()})
     done = symmetry_complete(union, max_planes=0, silhouette_free=False, fill_bottom=False, close_ends=False,
-                             plane_layer=False)
+                             plane_layer=False, rings_share_of="swept")  # every piece must revolve
     return "rotation_axis" in done.meta
 
 

@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal
 
 import numpy as np
 
@@ -60,8 +60,13 @@ def symmetry_complete(
         "the axis) exceeds this, widened in quadrature by what the measured depth noise alone gives.",
         range=(0.0, 1.0))] = 0.12,
     min_rings: Annotated[float, Param(
-        "Refuse a rotation unless this share of the swept surface lies on rings whose visible part agrees "
-        "with the scan (the rings of a handle do not).", range=(0.0, 1.0))] = 0.8,
+        "Refuse a rotation unless this share of the observed points lies on profile rings whose visible part "
+        "agrees with the scan; only those rings are swept (a mug's handle does not revolve and stays as "
+        "seen).", range=(0.0, 1.0))] = 0.8,
+    rings_share_of: Annotated[Literal["observed", "swept"], Param(
+        "What min_rings counts: 'observed' points (a mug's body is enough), or the 'swept' surface (every "
+        "part must revolve: wide rings weigh most; what separate's join_revolved asks of a union).")
+    ] = "observed",
     max_axis_violation: Annotated[float, Param(
         "Refuse a rotation when more than this share of the kept rings lands in space seen empty.",
         range=(0.0, 1.0))] = 0.05,
@@ -176,6 +181,7 @@ def symmetry_complete(
                                         0.674 * normal_noise(surface.noise, spacing, NEIGHBOURS)))
         rotation_axis, report["rotation"] = search_rotation(
             judge, surface, additions, max_axis_residual=residual_limit, min_rings=min_rings,
+            rings_share_of=rings_share_of,
             max_axis_violation=max_axis_violation, min_gain=min_gain, close_ends=close_ends)
         report["rotation"]["residual_limit"] = residual_limit
     accepted: list = []

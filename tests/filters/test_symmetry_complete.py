@@ -455,3 +455,31 @@ def test_the_axis_residual_limit_grows_with_the_depth_noise_only():
     noisy = scan_and_score(cylinder_mesh(), noise="kinect")[1].meta["report"]["rotation"]
     assert clean["residual_limit"] < 0.121 and noisy["residual_limit"] > clean["residual_limit"] + 0.002
     assert noisy["residual"] > clean["residual"]
+
+
+def mug_mesh() -> tuple[np.ndarray, np.ndarray]:
+    """A closed cylinder (radius 4 cm, 10 cm high, axis z through the origin) with a ring handle on its side."""
+    import open3d as o3d
+
+    body = o3d.geometry.TriangleMesh.create_cylinder(radius=0.04, height=0.1, resolution=64, split=8)
+    body.translate([0.0, 0.0, 0.05])
+    handle = o3d.geometry.TriangleMesh.create_torus(torus_radius=0.03, tube_radius=0.007, radial_resolution=40,
+                                                   tubular_resolution=16)
+    handle.rotate(handle.get_rotation_matrix_from_xyz((np.pi / 2, 0.0, 0.0)), center=(0.0, 0.0, 0.0))
+    handle.translate([0.055, 0.0, 0.05])
+    v = np.vstack([np.asarray(body.vertices), np.asarray(handle.vertices)])
+    return v, np.vstack([np.asarray(body.triangles), np.asarray(handle.triangles) + len(body.vertices)])
+
+
+def test_a_mug_turns_about_its_body_and_keeps_its_handle_as_seen():
+    # the handle's rings are wide and do not revolve: counted over the swept surface, the agreeing rings
+    # held 0.16 of it and the body was refused (then mirrored: F 0.65); counted over the observed points
+    # they hold 0.91 and the body is swept alone. Measured: F 0.90, unseen recall 0.75
+    _, done, before, after = scan_and_score(mug_mesh(), azimuth=220.0, elevation=45.0)
+    _, swept, _, swept_after = scan_and_score(mug_mesh(), azimuth=220.0, elevation=45.0, rings_share_of="swept")
+    rotation = done.meta["report"]["rotation"]
+    assert rotation.get("accepted") and rotation["kept_share"] > 0.8
+    assert swept.meta["report"]["rotation"]["kept_share"] < 0.8 and "rotation_axis" not in swept.meta
+    added = done.points[done.attrs["synthesized"] == 1]
+    assert np.percentile(np.linalg.norm(added[:, :2], axis=1), 99) < 0.043  # the body's rings, not the handle's
+    assert after["fscore"] > swept_after["fscore"] + 0.1 and after["unseen_recall"] > 0.6
