@@ -314,8 +314,11 @@ def search_rotation(judge: Judge, surface, additions, *, max_axis_residual: floa
             profile, profile_normals, profile_source, cell_points = profile_of(
                 surface.smooth, surface.normals, direction, point, PROFILE_CELL * spacing)
             # judge the rings on a sweep at twice the spacing, then sweep the kept ones at the spacing
+            # a ball has no part that does not revolve (no handle): every ring of it must agree, so its
+            # axes across the view are judged on the swept surface (a small chair was swept as a ball)
+            share_of = "swept" if source == "across the view" else rings_share_of
             ring_ok, share_kept, bad, unseen = judge_rings(judge, profile, profile_normals, direction, point,
-                                                           2.0 * spacing, cell_points, rings_share_of)
+                                                           2.0 * spacing, cell_points, share_of)
             rings = len(profile)
             trial.update(rings=rings, rings_kept=int(ring_ok.sum()), kept_share=share_kept, violation=bad,
                          unseen=unseen, merit=share_kept - 10.0 * bad + unseen)

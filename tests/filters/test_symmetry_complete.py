@@ -483,3 +483,22 @@ def test_a_mug_turns_about_its_body_and_keeps_its_handle_as_seen():
     added = done.points[done.attrs["synthesized"] == 1]
     assert np.percentile(np.linalg.norm(added[:, :2], axis=1), 99) < 0.043  # the body's rings, not the handle's
     assert after["fscore"] > swept_after["fscore"] + 0.1 and after["unseen_recall"] > 0.6
+
+
+def test_a_balls_axes_across_the_view_are_judged_on_the_swept_surface(monkeypatch):
+    # a ball has no part that does not revolve; counting observed points instead let a small chair,
+    # whose normal lines nearly meet, be swept as a ball (output 8x its points)
+    from symfilter.filters import _rotation
+
+    calls = []
+    judge_rings = _rotation.judge_rings
+
+    def recording(*args):
+        if len(args) == 8:  # the trials' calls, which say what they count (not ring_share's quick check)
+            calls.append(args[-1])
+        return judge_rings(*args)
+
+    monkeypatch.setattr(_rotation, "judge_rings", recording)
+    _, done, _, after = scan_and_score(sphere_mesh())
+    assert done.meta["report"]["rotation"]["axis"] == "across the view" and after["unseen_recall"] > 0.8
+    assert calls.count("swept") == 2 and calls.count("observed") >= 1  # the two axes across the view; the fit
