@@ -21,9 +21,9 @@ import time
 from pathlib import Path
 from typing import Sequence
 
-# one core, as the issue measures: numpy's BLAS and open3d start their thread pools at import
-for _variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS"):
-    os.environ.setdefault(_variable, "1")
+if __name__ == "__main__":  # one core, as the issue measures: BLAS and open3d start their thread pools at import
+    for _variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS"):
+        os.environ.setdefault(_variable, "1")
 
 import numpy as np  # noqa: E402 (after the thread limits)
 
@@ -83,9 +83,9 @@ def main(argv: Sequence[str] | None = None) -> int:
              f"* git commit: {commit}; {platform.machine()}, {model}, "
              f"{os.cpu_count()} cores; load average {' / '.join(f'{x:.1f}' for x in os.getloadavg())}",
              f"* scans: the {len(scans)} floating benchmark scans of {args.low}-{args.high} object points; "
-             f"each run {args.repeat} times in one process, the fastest kept; one thread "
-             f"(OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS')}, "
-             f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')})", "",
+             f"each run {args.repeat} times in one process, the fastest kept; threads: "
+             f"OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS')}, "
+             f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}", "",
              "| statistic | seconds |", "|---|---|",
              f"| median | {np.median(times):.4f} |", f"| 90th percentile | {np.percentile(times, 90):.4f} |",
              f"| slowest | {max(times):.4f} ({names[int(np.argmax(times))]}) |", ""]

@@ -378,11 +378,13 @@ def box_lids(judge: Judge, additions, smooth: np.ndarray, normals: np.ndarray,
 
 def _wall_ends(points: np.ndarray, normals: np.ndarray, axis: np.ndarray, first: np.ndarray, second: np.ndarray,
                spacing: float) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Rectangles (points (m, 3), outward normal (3,)) across ``axis`` at each end of the walls (points
-    (n, 3) whose ``normals`` are near perpendicular to it) that nothing passes; their extent along
-    ``first`` and ``second`` is the walls' there."""
+    """Rectangles (points (m, 3), outward normal (3,)) across ``axis`` at each end of a box's walls (points
+    (n, 3) whose ``normals`` face along ``first`` or ``second``) that nothing passes: where the walls near the
+    end lie on the rectangle's sides (a cylinder's wall does not), spanning their extent there, and no
+    larger than the object has points (a far stray patch would stretch it without bound)."""
     heights = points @ axis
-    wall = np.abs(normals @ axis) < 0.3
+    facing = np.abs(normals @ np.c_[first, second]) > np.cos(np.radians(20.0))  # (n, 2)
+    wall = facing.any(axis=1)
     if wall.sum() < 10:
         return []
     wall_heights = np.sort(heights[wall])
@@ -398,8 +400,20 @@ def _wall_ends(points: np.ndarray, normals: np.ndarray, axis: np.ndarray, first:
         if near.sum() < 10:
             continue
         across = np.c_[points[near] @ first, points[near] @ second]
-        low, high = across.min(axis=0), across.max(axis=0)
-        if np.any(high - low < 3.0 * spacing):
+        low, high = np.percentile(across, 1, axis=0), np.percentile(across, 99, axis=0)
+        if np.any(high - low < 3.0 * spacing) or np.prod((high - low) / spacing) > len(points):
+            continue
+        # a wall facing along first lies at the rectangle's low or high first coordinate, and so for second
+        side = np.where(facing[near, 0], np.minimum(np.abs(across[:, 0] - low[0]), np.abs(across[:, 0] - high[0])),
+                        np.minimum(np.abs(across[:, 1] - low[1]), np.abs(across[:, 1] - high[1])))
+        if np.mean(side <= 3.0 * spacing) < 0.8:
+            continue
+        # and each family of walls spans the rectangle's side (a many-sided prism's faces facing one way do not)
+        spans = []
+        for k in (0, 1):
+            other = across[facing[near, k] & ~facing[near, 1 - k], 1 - k]
+            spans.append(0.0 if len(other) < 5 else np.ptp(np.percentile(other, [5, 95])) / (high[1 - k] - low[1 - k]))
+        if min(spans) < 0.7:
             continue
         grid = np.stack(np.meshgrid(*(np.arange(lo + 0.5 * spacing, hi, spacing) for lo, hi in zip(low, high)),
                                     indexing="ij"), axis=-1).reshape(-1, 2)

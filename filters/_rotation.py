@@ -269,7 +269,8 @@ def search_rotation(judge: Judge, surface, additions, *, max_axis_residual: floa
         fit = None
     if fit is not None:
         direction, point, residual = fit
-        if residual <= max_axis_residual and ring_share(judge, surface, direction, point, additions.spacing) >= 0.5:
+        if residual <= max_axis_residual and ring_share(judge, surface, direction, point, additions.spacing,
+                                                             rings_share_of) >= 0.5:
             # only a plausible axis is worth refining
             direction, point = refine_rotation_axis(surface.smooth[probe], surface.normals[probe], surface.tree,
                                                     surface.normals, direction, point, 3.0 * additions.spacing)
@@ -434,9 +435,10 @@ def judge_rings(judge: Judge, profile: np.ndarray, profile_normals: np.ndarray, 
     return ring_ok, share, float(violation[kept].mean()), float((kind[kept] == HIDDEN).mean())
 
 
-def ring_share(judge: Judge, surface, direction: np.ndarray, point: np.ndarray, spacing: float) -> float:
-    """Share of a coarse sweep (four times the spacing) on rings that agree with the scan: a cheap
-    first look before the axis is refined."""
+def ring_share(judge: Judge, surface, direction: np.ndarray, point: np.ndarray, spacing: float,
+               share_of: str = "observed") -> float:
+    """Share (of the observed points, or of the ``share_of`` 'swept' surface) on the rings of a coarse
+    sweep (four times the spacing) that agree with the scan: a cheap first look before the axis is refined."""
     profile, profile_normals, _, cell_points = profile_of(surface.smooth, surface.normals, direction, point,
                                                          2.0 * spacing)
-    return judge_rings(judge, profile, profile_normals, direction, point, 4.0 * spacing, cell_points)[1]
+    return judge_rings(judge, profile, profile_normals, direction, point, 4.0 * spacing, cell_points, share_of)[1]

@@ -66,5 +66,6 @@ def perpendicular_basis(vector: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def normal_noise(noise: float, spacing: float, neighbours: int) -> float:
     """Standard deviation (radians) of a ``neighbours``-point plane fit's normal under depth ``noise``:
     2 sqrt(pi) noise / (spacing k), the slope error of a least-squares plane over a disc of k points
-    at that ``spacing`` (its radius spacing sqrt(k / pi))."""
+    at that ``spacing`` (its radius spacing sqrt(k / pi)). Approximate when given the fits' own residual
+    (``Surface.noise`` is about 0.83 of the true noise at k = 16) and for scattered points."""
     return 2.0 * np.sqrt(np.pi) * noise / (max(spacing, 1e-12) * neighbours)

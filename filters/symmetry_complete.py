@@ -68,7 +68,8 @@ def symmetry_complete(
         "part must revolve: wide rings weigh most; what separate's join_revolved asks of a union).")
     ] = "observed",
     max_axis_violation: Annotated[float, Param(
-        "Refuse a rotation when more than this share of the kept rings lands in space seen empty.",
+        "Refuse a rotation when more than this share of the kept rings lands in space seen empty (and a "
+        "box's lid or a rotation's end disc likewise).",
         range=(0.0, 1.0))] = 0.05,
     close_ends: Annotated[bool, Param(
         "Close a kept rotation's flat unseen end with a disc where the camera could not see, when its other "
@@ -127,8 +128,9 @@ def symmetry_complete(
        looser limits (its back plane maps only the side faces onto the scan, and a real carton's
        bulged edges land a little in front); one that adds too little alone is asked again once
        the others are kept (the third mirror adds the faces the first two made). When two kept
-       mirrors are perpendicular and none crosses their common axis, the walls they made get a lid
-       at each end they run straight into unseen (a carton's base; a gable roof goes on and gets none).
+       mirrors are perpendicular, the box walls they made get a lid at each end they run straight
+       into unseen, unless most of that end is there already (a carton's base; a gable roof goes
+       on and gets none).
     4. With a support plane (from ``separate``), space under it is seen empty, and the object's
        footprint on it closes the bottom (the thesis's future work): inside its outline, where it
        touches the plane (a can's base, a ball's cap, not a ball's shadow).

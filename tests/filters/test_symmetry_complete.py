@@ -502,3 +502,36 @@ def test_a_balls_axes_across_the_view_are_judged_on_the_swept_surface(monkeypatc
     _, done, _, after = scan_and_score(sphere_mesh())
     assert done.meta["report"]["rotation"]["axis"] == "across the view" and after["unseen_recall"] > 0.8
     assert calls.count("swept") == 2 and calls.count("observed") >= 1  # the two axes across the view; the fit
+
+
+def test_a_lid_is_bounded_by_the_box_not_by_stray_points(monkeypatch):
+    # a 36-point patch 3 m off at the box's base height stretched the lid over the whole distance
+    # (2.97M points, 780 MB; at 10 m a MemoryError); the lid now spans the walls' 1st-99th percentiles
+    # and is never larger than the object's point count
+    from symfilter.filters import _planes
+
+    sizes = []
+    wall_ends = _planes._wall_ends
+
+    def recording(points, *args):
+        lids = wall_ends(points, *args)
+        sizes.extend(len(lid) / len(points) for lid, _ in lids)
+        return lids
+
+    monkeypatch.setattr(_planes, "_wall_ends", recording)
+    scan = scan_mesh(*box_mesh(), distance=0.9, azimuth_deg=30.0, elevation_deg=20.0, seed=3)
+    s = 0.0018
+    yy, zz = np.meshgrid(np.arange(6) * s, np.arange(3) * s)
+    patch = np.c_[np.full(yy.size, 3.1), 3.05 + yy.ravel(), zz.ravel() + 0.0005]
+    patch = np.vstack([patch, patch + [0.0, 0.0, 3 * s + 0.0005]])
+    points = np.vstack([scan.points, patch])
+    done = symmetry_complete(Cloud(points, viewpoint=scan.camera_position), plane_layer=False, boxes=False)
+    assert len(done) < 3 * len(points) and max(sizes, default=0.0) <= 1.0
+
+
+def test_a_many_sided_prism_gets_no_box_lid():
+    # a cylinder's wall, mirrored by a plane through its axis and one across it, is no box: its
+    # walls facing one way span a fraction of the rectangle's side (a lid stuck out 3 mm at its corners)
+    scan = scan_mesh(*cylinder_mesh(sides=32), distance=1.0, azimuth_deg=30.0, elevation_deg=35.0, seed=3)
+    done = symmetry_complete(Cloud(scan.points, viewpoint=scan.camera_position), plane_layer=False, rotation=False)
+    assert len(done.meta["symmetry_planes"]) >= 1 and not (done.attrs["mirror"] == -3).any()
