@@ -282,7 +282,7 @@ def test_real_carton_gets_its_back_from_its_box_faces(shared_data):
     assert np.percentile(added[:, 2], 90) > np.percentile(scan.points[:, 2], 90) + 0.03  # behind the front: the back
     free = symmetry_complete(cloud, plane_layer=False, boxes=False)
     assert len(free.meta["symmetry_planes"]) == 1
-    # no table shows its base: its walls end there, unseen, and get a lid (4,485 points, the base's
+    # no table shows its base: its walls end there, unseen, and get a lid (3,899 points, the base's
     # 0.107 m x 0.12 m; the gable roof goes on past the walls' top and gets none)
     lid = done.points[done.attrs["mirror"] == -3]
     assert done.meta["report"]["lid_points"] == len(lid) > 3000
