@@ -62,3 +62,17 @@ class Judge:
                         surface=(kind == SURFACE).reshape(shape).mean(axis=1),
                         hidden=(kind == HIDDEN).reshape(shape).mean(axis=1),
                         violation=violation.reshape(shape).mean(axis=1))
+
+    def add_unseen_cap(self, additions, points: np.ndarray, normals: np.ndarray, mirror: int,
+                       max_violation: float) -> int:
+        """Add a flat cap (points (m, 3), one outward normal repeated (m, 3)) where the camera could not
+        see it: none on a known support (the footprint closes that end where the object touches), none
+        when more than ``max_violation`` of it lands in seen-empty space or less than half is hidden (an
+        open cup's top, seen into); returns the points added to ``additions``."""
+        if self.support_plane is not None and normals[0] @ self.support_plane[:3] < -0.5:
+            return 0
+        kind, _, violation = self.classify(points, normals)
+        if violation.mean() > max_violation or (kind == HIDDEN).mean() < 0.5:
+            return 0
+        hidden = kind == HIDDEN
+        return additions.add(points[hidden], normals[hidden], mirror, np.full(int(hidden.sum()), -1))

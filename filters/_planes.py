@@ -363,16 +363,9 @@ def box_lids(judge: Judge, additions, smooth: np.ndarray, normals: np.ndarray,
             second = second / np.linalg.norm(second)
             axis = np.cross(first, second)
             for lid, lid_normal in _wall_ends(points, point_normals, axis, first, second, spacing):
-                if judge.support_plane is not None and lid_normal @ judge.support_plane[:3] < -0.5:
-                    continue  # the base on a known support: the footprint closes it where the box touches
                 if np.isfinite(existing.query(lid, distance_upper_bound=3.0 * spacing)[0]).mean() > 0.5:
                     continue  # that end is there already: seen, or mirrored from the other end
-                lid_normals = np.tile(lid_normal, (len(lid), 1))
-                kind, _, violation = judge.classify(lid, lid_normals)
-                if violation.mean() > max_violation or (kind == HIDDEN).mean() < 0.5:
-                    continue
-                hidden = kind == HIDDEN
-                added += additions.add(lid[hidden], lid_normals[hidden], -3, np.full(int(hidden.sum()), -1))
+                added += judge.add_unseen_cap(additions, lid, np.tile(lid_normal, (len(lid), 1)), -3, max_violation)
     return added
 
 

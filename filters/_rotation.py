@@ -400,16 +400,8 @@ def close_flat_ends(judge: Judge, additions, profile: np.ndarray, profile_normal
                     direction: np.ndarray, point: np.ndarray, max_violation: float) -> int:
     """Add the end caps of a kept rotation that lie where the camera could not see (an open cup's
     top, seen into, lands in space seen empty and is refused); returns the points added."""
-    added = 0
-    for points, normals in end_caps(profile, profile_normals, direction, point, additions.spacing):
-        if judge.support_plane is not None and normals[0] @ judge.support_plane[:3] < -0.5:
-            continue  # the base on a known support: the footprint closes it where the object touches
-        kind, _, violation = judge.classify(points, normals)
-        if violation.mean() > max_violation or (kind == HIDDEN).mean() < 0.5:
-            continue
-        hidden = kind == HIDDEN
-        added += additions.add(points[hidden], normals[hidden], -1, np.full(int(hidden.sum()), -1))
-    return added
+    return sum(judge.add_unseen_cap(additions, points, normals, -1, max_violation)
+               for points, normals in end_caps(profile, profile_normals, direction, point, additions.spacing))
 
 
 def judge_rings(judge: Judge, profile: np.ndarray, profile_normals: np.ndarray, direction: np.ndarray,
