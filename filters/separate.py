@@ -235,8 +235,9 @@ def separate(
     object's index, -1 outside objects. Every layer carries ``meta["support_plane"] = [a, b, c, d]``
     (unit normal, ``n·x + d = 0``, the normal pointing to the camera, or to the objects when the
     viewpoint is unknown) so later filters can close the unseen bottom. Degenerate scenes (fewer
-    than 3 points, collinear points, no plane holding ``min_plane_fraction`` of the points, no
-    object off the plane) come back unchanged with a warning in the report.
+    than 3 points, collinear points, no plane holding ``min_plane_fraction`` of the points) come back
+    unchanged with a warning in the report; a table with no object on it comes back whole as the
+    ``support`` layer (``object`` -1 everywhere), so that the filters after it leave it as it is.
 
     Notes
     -----
@@ -339,7 +340,11 @@ def separate(
     report = {"points": len(cloud), "plane": plane.tolist(), "plane_inliers": inliers,
               "clusters": len(kept), "sizes": [int(sizes[k]) for k in kept], "dropped": dropped}
     if not kept:
-        return _left_whole(cloud, report, "no object stands on the support plane; nothing separated")
+        # nothing on the table: the scene goes on as the support, so no later filter completes the table
+        # itself (a lone die below min_cluster_size had the whole table mirrored)
+        scene = cloud.with_attrs(object=np.full(len(cloud), -1, dtype=np.int32)).replace(
+            role="support", meta=_clean_meta(cloud, support_plane=plane.tolist()))
+        return _left_whole(scene, report, "no object stands on the support plane; nothing separated")
 
     index = np.full(len(cloud), -1, dtype=np.int32)
     rank = np.full(count, -1, dtype=np.int32)

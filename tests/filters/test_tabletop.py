@@ -70,27 +70,32 @@ def test_table_cut_off_by_a_flat_object_stays_table(shared_data, tmp_path):
     assert np.mean(labels[kept] >= 0) > 0.98 and np.mean(np.isin(np.flatnonzero(labels >= 0), kept)) > 0.9
 
 
-def _run_cli(tmp_path: Path, cloud: Cloud) -> tuple[subprocess.CompletedProcess, Cloud]:
+def _run_cli(tmp_path: Path, cloud: Cloud, chain: Path = TABLETOP) -> tuple[subprocess.CompletedProcess, Cloud]:
     scan = tmp_path / "scene.ply"
     save_ply(cloud, scan)
-    done = subprocess.run([str(SYMFILTER), "run", "-o", str(tmp_path / "out"), str(TABLETOP), str(scan)],
+    done = subprocess.run([str(SYMFILTER), "run", "-o", str(tmp_path / "out"), str(chain), str(scan)],
                           capture_output=True, text=True, timeout=120)
     return done, load_scan(tmp_path / "out" / "scene.ply")
 
 
-@pytest.mark.parametrize("kind, words", [("no table", "no support plane"), ("empty table", "no object stands")])
-def test_a_frame_without_objects_on_a_table_says_so_in_one_line(tmp_path, kind, words):
+@pytest.mark.parametrize("chain", ["tabletop.mlx", "tabletop-complete.mlx"])
+@pytest.mark.parametrize("kind, words", [("no table", "no support plane"), ("empty table", "no object stands"),
+                                         ("a crumb on the table", "no object stands")])
+def test_a_frame_without_objects_on_a_table_says_so_in_one_line(tmp_path, kind, words, chain):
     rng = np.random.default_rng(4)
     if kind == "no table":
         points = rng.uniform(0, 1, (3000, 3))  # a cloud of clutter: no plane holds a fifth of it
     else:
         u, v = np.meshgrid(np.linspace(-0.5, 0.5, 60), np.linspace(0.5, 1.5, 60))
         points = np.c_[u.ravel(), 0.4 + 0.2 * v.ravel(), v.ravel()] + rng.normal(0, 0.001, (3600, 3))
-    done, written = _run_cli(tmp_path, Cloud(points, viewpoint=(0, 0, 0)))
+    if kind == "a crumb on the table":  # 100 points, fewer than the chains' min_cluster_size (220)
+        points = np.r_[points, rng.uniform(-0.02, 0.02, (100, 3)) + (0.0, 0.55, 1.0)]
+    done, written = _run_cli(tmp_path, Cloud(points, viewpoint=(0, 0, 0)), ROOT / "samples" / "chains" / chain)
     assert done.returncode == 0, done.stderr
     said = [line for line in done.stderr.splitlines() if line.startswith("separate:")]
     assert len(said) == 1 and words in said[0] and "scene" in said[0]
-    assert len(written) == len(points)  # the scene as-is
+    # the scene as-is: completion after separate must not mirror the table (it once added 181 points)
+    assert np.allclose(written.points, points, atol=1e-6)
 
 
 def test_the_benchmark_can_shift_the_voxel_grid_and_puts_it_back():
@@ -102,3 +107,19 @@ def test_the_benchmark_can_shift_the_voxel_grid_and_puts_it_back():
     assert _segment.voxel_patches is original
     assert not np.array_equal(seen, original(points, 0.3)[0])
     assert np.array_equal(seen, original(points, 0.3, phase=0.5)[0])
+
+
+def test_a_die_below_the_least_object_size_leaves_the_table_as_it_is(shared_data, tmp_path):
+    """The benchmark's die on its table (view 1): 137 points, fewer than min_cluster_size; tabletop-complete
+    once completed the table and the die as one object (1010 -> 1191 points)."""
+    from benchmarks.cases import find_objects, make_cases, prepare_case
+    from symfilter.plugin.engine import Engine
+
+    objects, _ = find_objects(["062_dice"], shared=shared_data / "meshes", note=lambda _: None)
+    case = make_cases(objects, views=[1], conditions=["clean"])[0]
+    with np.load(prepare_case(case, str(tmp_path))["file"]) as data:
+        points = data["points"]
+    run = Engine(read_mlx(ROOT / "samples" / "chains" / "tabletop-complete.mlx")).run(
+        Cloud(points, viewpoint=np.zeros(3)))
+    result = run.result()
+    assert np.array_equal(result.points, points) and (result.attrs["object"] == -1).all()
