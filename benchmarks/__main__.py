@@ -28,6 +28,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--chain", action="append", default=[], metavar="NAME=path.mlx[,table.mlx]",
                    help="also run a filter script, with or without --methods; with two files, the second runs on the "
                         "table cases (repeatable)")
+    p.add_argument("--table-twins", dest="twins", action="store_true",
+                   help="also scan every table view from the same pose without its table (the object-only form "
+                        "of the same view), and compare the two forms pair by pair")
     p.add_argument("--jobs", type=int, default=2, help="worker processes per method (0: in this process)")
     p.add_argument("--out", type=Path, default=HERE / "out", help="output folder (default benchmarks/out)")
     p.add_argument("--no-page", dest="page", action="store_false",
@@ -52,8 +55,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         p.error(str(error))
     half = args.half or ("tuning" if args.quick else "both")
     config = Config(objects=args.objects, half=half, quick=args.quick, methods=args.methods, chains=chains,
-                    jobs=args.jobs, out=args.out)
-    full = not args.quick and half == "both" and args.objects is None and args.methods is None
+                    jobs=args.jobs, out=args.out, twins=args.twins)
+    full = not args.quick and half == "both" and args.objects is None and args.methods is None and not args.twins
     publish = full if args.publish is None else args.publish
     command = " ".join(["python -m benchmarks", *argv])
     start = time.perf_counter()

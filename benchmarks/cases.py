@@ -157,17 +157,23 @@ def views_of(name: str) -> np.ndarray:
 
 
 def make_cases(objects: Sequence[Obj], views: Sequence[int] = tuple(range(VIEWS)),
-               conditions: Sequence[str] = tuple(CONDITIONS)) -> list[Case]:
-    """Every (object, view, condition), in that order."""
+               conditions: Sequence[str] = tuple(CONDITIONS), twins: bool = False) -> list[Case]:
+    """Every (object, view, condition), in that order. With ``twins``, every table view is scanned a
+    second time from the same pose without its table (id ``OBJECT__vN-float__CONDITION``): the
+    object-only form of the very same view, for a paired table-form comparison."""
     cases = []
     for obj in objects:
         drawn = views_of(obj.name)
         for view in views:
             azimuth, elevation, distance = (round(float(x), 6) for x in drawn[view])
+            forms = [(f"v{view}", view in TABLE_VIEWS)]
+            if twins and view in TABLE_VIEWS:
+                forms.append((f"v{view}-float", False))
             for condition in conditions:
-                cid = f"{obj.name}__v{view}__{condition}"
-                cases.append(Case(cid, obj.name, obj.cls, obj.half, view, azimuth, elevation, distance,
-                                  view in TABLE_VIEWS, condition, obj.path, seed_of(cid)))
+                for name, table in forms:
+                    cid = f"{obj.name}__{name}__{condition}"
+                    cases.append(Case(cid, obj.name, obj.cls, obj.half, view, azimuth, elevation, distance,
+                                      table, condition, obj.path, seed_of(cid)))
     return cases
 
 

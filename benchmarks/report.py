@@ -223,6 +223,36 @@ def paired_table(rows: Sequence[dict], methods: Sequence[Method]) -> str:
     return _table(["method", "class", "cases", "improve F@1%", "median ΔF@1%"], body)
 
 
+def twin_of(case_id: str, view: int) -> str:
+    """The id of a table case's twin (the same view scanned without its table; ``--table-twins``)."""
+    return case_id.replace(f"__v{view}__", f"__v{view}-float__")
+
+
+def table_form_table(rows: Sequence[dict], methods: Sequence[Method]) -> str:
+    """Per method and condition, median F@1 % on the table scans against the same views scanned without
+    their table (each method's own chain for them) and against the other, floating views; '' without twins."""
+    by_case = {(r["method"], r["case"]): r for r in rows}
+    body = []
+    for method in methods:
+        for condition in CONDITION_NAMES:
+            table = [r for r in select(rows, method=method.name, condition=condition) if r["table"]]
+            twins = [by_case.get((method.name, twin_of(r["case"], r["view"]))) for r in table]
+            pairs = [(r, t) for r, t in zip(table, twins) if t is not None]
+            if not pairs:
+                continue
+            other = [r for r in select(rows, method=method.name, condition=condition)
+                     if not r["table"] and "-float__" not in r["case"]]
+            deltas = [float(r["fscore"]) - float(t["fscore"]) for r, t in pairs]
+            body.append([method.name, condition, str(len(pairs)), _fmt(median([r for r, _ in pairs], "fscore")),
+                         _fmt(median([t for _, t in pairs], "fscore")), _fmt(float(np.median(deltas)), 3),
+                         f"{sum(d > 0.02 for d in deltas)} / {sum(d < -0.02 for d in deltas)}",
+                         _fmt(median(other, "fscore")) if other else "–"])
+    if not body:
+        return ""
+    return _table(["method", "condition", "pairs", "F@1% table scans", "F@1% same views, no table",
+                   "median ΔF@1% (pair)", "better / worse by > 0.02", "F@1% other views, no table"], body)
+
+
 def _relative(path: str) -> str:
     p = Path(path)
     return str(p.relative_to(REPO)) if p.is_relative_to(REPO) else str(p)
@@ -357,6 +387,12 @@ def markdown(result: Result, command: str, info: dict[str, str]) -> str:
             parts += ["### Seconds per stage (chains, medians)", ""]
             for method in chains:
                 parts += [stage_tables(rows, method), ""]
+        twins = table_form_table(rows, methods)
+        if twins:
+            parts += ["### Table form, paired (`--table-twins`)", "",
+                      "Each table scan against its twin: the same view, scanned from the same pose without the "
+                      "table (a method's chain for scans without a table runs on it). The last column is the "
+                      "unpaired comparison: the other views (0, 2), which float.", "", twins, ""]
         if any(m.name == "input" for m in methods) and len(methods) > 1:
             parts += ["### Paired with `input` on the same case", "",
                       "ΔF@1% = F@1% of the method − F@1% of `input`; improve = cases with ΔF@1% > 0.", "",

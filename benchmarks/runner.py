@@ -49,6 +49,7 @@ class Config:
     methods: Sequence[str] | None = None
     chains: Sequence[Method] = ()
     jobs: int = 2
+    twins: bool = False
     out: Path = HERE / "out"
     shared: Path | None = SHARED_MESHES
 
@@ -235,7 +236,7 @@ def run_benchmark(config: Config, log: Callable[[str], None] = print) -> Result:
     t0 = time.perf_counter()
     methods, notes = select_methods(config)
     objects, skipped = find_objects(config.objects, config.resolved_half(), config.shared, note=log)
-    cases = make_cases(objects, config.resolved_views(), config.conditions)
+    cases = make_cases(objects, config.resolved_views(), config.conditions, config.twins)
     if not cases:
         raise ValueError(f"no cases to run: half {config.resolved_half()}, objects {config.objects or 'all'}, "
                          f"skipped {skipped or 'none'}")

@@ -84,6 +84,28 @@ def test_cases_are_in_the_camera_frame(tiny, tmp_path):
             assert 0.2 < data["visible"].mean() < 0.8
 
 
+def test_table_twins_scan_each_table_view_again_without_its_table(tiny, tmp_path):
+    (box,) = [o for o in tiny.objects if o.name == "box"]
+    plain = cases.make_cases([box], views=(0, 1), conditions=("clean",))
+    twinned = cases.make_cases([box], views=(0, 1), conditions=("clean",), twins=True)
+    assert [c.id for c in twinned] == ["box__v0__clean", "box__v1__clean", "box__v1-float__clean"]
+    assert twinned[:2] == plain
+    standing, twin = twinned[1:]
+    assert standing.table and not twin.table
+    assert (twin.view, twin.azimuth, twin.elevation, twin.distance) == (1, *[getattr(standing, k) for k in
+                                                                              ("azimuth", "elevation", "distance")])
+    scans = []
+    for case in (standing, twin):
+        with np.load(cases.prepare_case(case, str(tmp_path))["file"]) as data:
+            scans.append(data["points"][data["labels"] >= 0])
+    assert len(scans[1]) >= len(scans[0]) > 1000  # the same object points, less what the table hid
+    rows = [{"method": "m", "case": c.id, "view": c.view, "table": c.table, "condition": "clean", "fscore": f}
+            for c, f in zip(twinned, (0.9, 0.7, 0.5))]
+    text = report.table_form_table(rows, [methods.Method("m", "chain", ("a.mlx", "b.mlx"))])
+    assert "| m | clean | 1 | 0.700 | 0.500 | 0.200 | 1 / 0 | 0.900 |" in text
+    assert report.table_form_table(rows[:2], [methods.Method("m", "chain", ("a.mlx", "b.mlx"))]) == ""
+
+
 def test_a_failing_method_is_a_result(tiny):
     case = cases.make_cases(tiny.objects[:1], views=(0,), conditions=("clean",))[0]
     facts = cases.prepare_case(case, str(tiny.config.out / "cases"))
