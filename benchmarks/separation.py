@@ -99,7 +99,10 @@ def score_scene(truth: np.ndarray, predicted: np.ndarray) -> tuple[list[float], 
 
 
 def predicted_ids(layers, n: int) -> np.ndarray:
-    """(n,) output object id per input point from separate's layers (via the ``point_id`` attribute)."""
+    """(n,) output object id per input point from separate's layers (via the ``point_id`` attribute), or
+    from a reference method's :class:`Labels`."""
+    if isinstance(layers, Labels):
+        return layers.ids
     ids = np.full(n, -1, dtype=np.int64)
     if not isinstance(layers, list):
         return ids
@@ -115,6 +118,80 @@ def separate_with(**options) -> Callable:
     return lambda cloud: separate(cloud, **options)
 
 
+@dataclass(frozen=True)
+class Labels:
+    """What a reference method outside ``separate`` returns: (n,) output object id per point (-1 none) and
+    the seconds of its segmentation alone (its own clock, without process start and file I/O)."""
+
+    ids: np.ndarray
+    seconds: float
+
+
+class Unavailable(RuntimeError):
+    """A reference method that cannot run here (PCL absent, the driver does not build); the message says why."""
+
+
+#: PCL's LCCP settings: the example program's defaults (pcl/examples/segmentation/example_lccp_segmentation.cpp:
+#: voxel 0.0075 m, seed 0.03 m, colour / spatial / normal importance 0 / 1 / 4, concavity 10 deg, smoothness
+#: 0.1, no extended convexity, no sanity criterion, no small-segment merging) and the issue's tuned ones (voxel
+#: 0.005, seed 0.015, concavity 20 deg, sanity on; its "smoothness 20" read as the example's ``-smooth``,
+#: the minimum segment size in supervoxels). Plane out by RANSAC at 1 cm first, as for every method of the issue;
+#: then, as tabletop.mlx's min_cluster_size, segments of fewer than LCCP_MIN_POINTS points are no object.
+LCCP_SETTINGS = {
+    "lccp-pcl": dict(voxel=0.0075, seed=0.03, color=0.0, spatial=1.0, normal=4.0, concavity=10.0, smoothness=0.1,
+                     k_factor=0, min_segment=0, sanity=0, plane_distance=0.01),
+    "lccp-pcl-tuned": dict(voxel=0.005, seed=0.015, color=0.0, spatial=1.0, normal=4.0, concavity=20.0,
+                           smoothness=0.1, k_factor=0, min_segment=20, sanity=1, plane_distance=0.01),
+}
+LCCP_SOURCE = HERE / "lccp" / "lccp_driver.cpp"
+LCCP_MIN_POINTS = 220
+
+
+def lccp_driver(out: Path = HERE / "out" / "lccp_driver") -> Path:
+    """The PCL LCCP driver, built by ``benchmarks/lccp/build.sh`` when missing or older than its source."""
+    import shutil
+    import subprocess
+
+    if out.is_file() and out.stat().st_mtime >= LCCP_SOURCE.stat().st_mtime:
+        return out
+    if shutil.which("pkg-config") is None or subprocess.run(["pkg-config", "--exists", "pcl_segmentation"]).returncode:
+        raise Unavailable("PCL is absent (no pkg-config pcl_segmentation; Debian: apt-get install libpcl-dev)")
+    built = subprocess.run(["bash", str(HERE / "lccp" / "build.sh"), str(out)], capture_output=True, text=True)
+    if built.returncode:
+        raise Unavailable(f"the LCCP driver did not build: {(built.stderr or built.stdout).strip().splitlines()[-1:]}")
+    return out
+
+
+def lccp_with(name: str, driver: Path | None = None) -> Callable:
+    """A runner of PCL's LCCP (``LCCP_SETTINGS[name]``) through the C++ driver (built when None); raises
+    :class:`Unavailable`."""
+    import subprocess
+    import tempfile
+
+    driver, settings = driver or lccp_driver(), LCCP_SETTINGS[name]
+    order = ("voxel", "seed", "color", "spatial", "normal", "concavity", "smoothness", "k_factor", "min_segment",
+             "sanity", "plane_distance")
+
+    def run_lccp(cloud) -> Labels:
+        colours = np.zeros((len(cloud), 3), np.uint8) if cloud.colors is None else \
+            np.clip(np.rint(cloud.colors * 255.0), 0, 255).astype(np.uint8)
+        with tempfile.TemporaryDirectory() as folder:
+            source, target = Path(folder) / "in.bin", Path(folder) / "out.bin"
+            with open(source, "wb") as stream:
+                stream.write(np.uint64(len(cloud)).tobytes())
+                stream.write(np.ascontiguousarray(cloud.points, dtype=np.float32).tobytes())
+                stream.write(np.ascontiguousarray(colours).tobytes())
+            subprocess.run([str(driver), str(source), str(target), *(str(settings[k]) for k in order)], check=True,
+                           capture_output=True)
+            data = target.read_bytes()
+        ids = np.frombuffer(data[:4 * len(cloud)], dtype=np.int32).astype(np.int64)
+        found, inverse, counts = np.unique(ids, return_inverse=True, return_counts=True)
+        ids[(counts < LCCP_MIN_POINTS)[inverse.reshape(-1)] & (ids >= 0)] = -1
+        return Labels(ids, float(np.frombuffer(data[4 * len(cloud):], dtype=np.float64)[0]))
+
+    return run_lccp
+
+
 #: name -> (description, how to separate a Cloud). ``baseline`` is today's defaults, which are also the
 #: settings of samples/chains/scene-kinect.mlx.
 METHODS: dict[str, tuple[str, Callable[[], Callable]]] = {
@@ -123,6 +200,12 @@ METHODS: dict[str, tuple[str, Callable[[], Callable]]] = {
                   lambda: separate_with(split="convexity", min_cluster_size=220)),
     "whole": ("the same with join_revolved=True (tabletop-complete.mlx: whole objects for completion)",
               lambda: separate_with(split="convexity", min_cluster_size=220, join_revolved=True)),
+    "lccp-pcl": ("reference: PCL 1.13's LCCP, the example's defaults (C++ driver benchmarks/lccp/; needs libpcl-dev); "
+                 "segments under 220 points dropped, as for tabletop.mlx",
+                 lambda: lccp_with("lccp-pcl")),
+    "lccp-pcl-tuned": ("reference: PCL's LCCP with the issue's tuned settings (voxel 5 mm, seed 15 mm, concavity "
+                       "20 deg, sanity criterion, segments of at least 20 supervoxels)",
+                       lambda: lccp_with("lccp-pcl-tuned")),
 }
 
 
@@ -158,7 +241,12 @@ def run(methods: Sequence[str], halves: Sequence[str], data: Path = SHARED_SCANS
     from symfilter.plugin.io import load_scan
 
     chosen = [s for s in scenes() if s.half in halves] + (realsense_frames(data) if timing else [])
-    runners = {name: METHODS[name][1]() for name in methods}
+    runners = {}
+    for name in methods:
+        try:
+            runners[name] = METHODS[name][1]()
+        except Unavailable as why:
+            report(f"skipped {name}: {why}")
     for phase in phases:
         for name in methods:
             if "convexity" in name:
@@ -174,6 +262,8 @@ def run(methods: Sequence[str], halves: Sequence[str], data: Path = SHARED_SCANS
             start, start_cpu = time.perf_counter(), time.process_time()
             layers = separate(work)
             seconds, cpu = time.perf_counter() - start, time.process_time() - start_cpu
+            if isinstance(layers, Labels):  # a reference method: its own clock (one thread), no process start
+                seconds = cpu = layers.seconds
             if not labelled:
                 results[name].append(SceneScore(scene, [], 0, 0, seconds, cpu))
                 report(f"{scene.name:8s} {scene.half:9s} {name:10s} {seconds:.2f} s (cpu {cpu:.2f} s)")

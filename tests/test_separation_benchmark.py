@@ -49,3 +49,32 @@ def test_summary_rows_and_table():
     assert (overall["half"], overall["objects"], overall["missed"], overall["spurious"]) == ("reporting", 2, 1, 1)
     assert np.isclose(overall["mean_best_iou"], 0.7)
     assert "| reporting | m · all | 1 | 2 | 0.700 | 1 | 1 (1.00) | 0.20 |" in separation.markdown(rows)
+
+
+def test_pcl_lccp_reference_separates_two_boxes_on_a_table(tmp_path):
+    import pytest
+
+    from symfilter.plugin import Cloud
+
+    try:
+        driver = separation.lccp_driver(tmp_path / "lccp_driver")
+    except separation.Unavailable as why:
+        pytest.skip(str(why))
+    assert driver.is_file()
+    grid = np.mgrid[-0.3:0.3:0.003, 0.6:1.2:0.003].reshape(2, -1).T
+    table = np.c_[grid[:, 0], np.full(len(grid), 0.2), grid[:, 1]]  # y down: the table at y = 0.2, camera above
+
+    def box(x: float, z: float) -> np.ndarray:  # the top and front face of a 6 cm box standing on the table
+        u, v = np.mgrid[-0.03:0.03:0.002, -0.03:0.03:0.002].reshape(2, -1)
+        top = np.c_[x + u, np.full(u.size, 0.14), z + v]
+        front = np.c_[x + u, 0.17 + v, np.full(u.size, z - 0.03)]
+        return np.r_[top, front]
+
+    points = np.r_[table, box(-0.1, 0.9), box(0.12, 0.95)]
+    cloud = Cloud(points, viewpoint=np.zeros(3))
+    labels = separation.lccp_with("lccp-pcl-tuned", driver)(cloud)
+    assert labels.ids.shape == (len(points),) and labels.seconds > 0
+    assert (labels.ids[:len(table)] == -1).mean() > 0.99  # the plane is out
+    first, second = labels.ids[len(table):len(table) + 1800], labels.ids[len(table) + 1800:]
+    assert (first >= 0).mean() > 0.9 and (second >= 0).mean() > 0.9
+    assert not set(np.unique(first[first >= 0])) & set(np.unique(second[second >= 0]))  # apart
