@@ -148,6 +148,31 @@ def merge_small(labels: np.ndarray, pairs: np.ndarray, sizes_of: np.ndarray, min
     return labels
 
 
+def merge_unreliable(labels: np.ndarray, pairs: np.ndarray, sizes_of: np.ndarray, unreliable_of: np.ndarray,
+                     share: float = 0.5, max_rounds: int = 4) -> np.ndarray:
+    """Give every segment most of whose weight (more than ``share``) lies on unreliable patches (seen edge-on:
+    their normals say nothing of convexity) to the heaviest reliable segment it touches. ``labels`` (v,) per
+    node, ``pairs`` (m, 2) adjacency, ``sizes_of`` (v,) node weights, ``unreliable_of`` (v,) bool; returns the
+    new (v,) labels (a strip of a box's side seen edge-on goes back to the box)."""
+    for _ in range(max_rounds):  # a weak strip may touch only other weak ones until they have moved
+        count = int(labels.max()) + 1
+        weight = np.bincount(labels, sizes_of, minlength=count)
+        weak = np.bincount(labels, sizes_of * unreliable_of, minlength=count) > share * weight
+        a, b = labels[pairs[:, 0]], labels[pairs[:, 1]]
+        a, b = np.r_[a, b], np.r_[b, a]
+        moves = weak[a] & ~weak[b]
+        a, b = a[moves], b[moves]
+        if not len(a):
+            break
+        order = np.lexsort((b, -weight[b], a))
+        a, b = a[order], b[order]
+        first = np.r_[True, a[1:] != a[:-1]]
+        target = np.arange(count)
+        target[a[first]] = b[first]
+        labels = target[labels]
+    return labels
+
+
 def convexity_segments(points: np.ndarray, *, voxel: float, viewpoint: np.ndarray | None, up: np.ndarray,
                        concavity_deg: float = 10.0, smoothness: float = 0.5, normal_radius: float = 3.0,
                        grazing_deg: float = 80.0, adjacency: float = 1.5, min_segment_points: int = 0,
@@ -156,8 +181,9 @@ def convexity_segments(points: np.ndarray, *, voxel: float, viewpoint: np.ndarra
 
     Voxels of edge ``voxel`` are the patches (LCCP uses supervoxels); neighbours are voxels whose
     centroids lie within two voxel edges; normals come from ``normal_radius`` voxel edges. Segments
-    are the connected components of the kept connections (:func:`convex_edges`), then segments of
-    fewer than ``min_segment_points`` points are merged into their largest neighbour.
+    are the connected components of the kept connections (:func:`convex_edges`); segments lying mostly
+    on patches seen edge-on join their heaviest reliable neighbour (:func:`merge_unreliable`), then
+    segments of fewer than ``min_segment_points`` points are merged into their largest neighbour.
     """
     if len(points) == 0:
         return np.empty(0, dtype=np.int64)
@@ -180,6 +206,8 @@ def convexity_segments(points: np.ndarray, *, voxel: float, viewpoint: np.ndarra
     graph = coo_matrix((np.ones(len(joined), dtype=np.int8), (joined[:, 0], joined[:, 1])),
                        shape=(len(centroids), len(centroids)))
     labels = connected_components(graph, directed=False)[1]
+    if len(pairs) and reliable is not None:
+        labels = merge_unreliable(labels, pairs, counts.astype(float), ~reliable)
     if min_segment_points > 0 and len(pairs):
         labels = merge_small(labels, pairs, counts.astype(float), min_segment_points)
     _, labels = np.unique(labels, return_inverse=True)

@@ -263,6 +263,8 @@ def separate(
     when their connection is convex (normals turning towards each other by less than 6 degrees along it
     still count: noise), or concave by less than ``concavity_deg``, and passes LCCP's sanity and
     smoothness tests;
+    segments lying mostly on patches seen edge-on (whose normals cannot tell convex from concave: a box's
+    side at a grazing angle) join their heaviest reliable neighbour, and
     segments lighter than ``min_cluster_size`` join their heaviest neighbour. Pieces of the table band
     cut off from the table by a patch edge (the inner bottom of a pot) go to the nearest object.
     Hand-written on numpy and scipy because PCL has no maintained Python binding;

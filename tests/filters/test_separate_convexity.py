@@ -4,7 +4,7 @@
 import numpy as np
 
 from symfilter.filters import separate
-from symfilter.filters._segment import convex_edges, merge_small
+from symfilter.filters._segment import convex_edges, merge_small, merge_unreliable
 from symfilter.plugin import Cloud
 from synthetic import visible_faces
 
@@ -193,13 +193,14 @@ def test_a_slightly_concave_connection_counts_as_convex_within_the_tolerance():
     assert labels[0].max() > 0 and labels[1].max() == 0
 
 
-def test_join_revolved_makes_a_cup_whole(shared_data, tmp_path):
-    # the benchmark's small cup (065-b, tuning half) on its table, view 3: the convexity split cuts the
-    # inner wall seen through the opening from the outer wall (644 + 244 points); together they turn
-    # about one upright axis, which symmetry-complete's rotation accepts: one object of 888 points
+def test_join_revolved_makes_a_can_whole(shared_data, tmp_path):
+    # the benchmark's soup can (tuning half) on its table, view 3: the convexity split cuts a piece off
+    # (3511 + 555 points); together they turn about one upright axis, which symmetry-complete's rotation
+    # accepts: one object of 4066 points. (The small cup 065-b's inner wall, 244 points seen through its
+    # opening, was the example here until strips seen edge-on joined their neighbour.)
     from benchmarks.cases import find_objects, make_cases, prepare_case
 
-    objects, _ = find_objects(["065-b_cups"], shared=shared_data / "meshes", note=lambda _: None)
+    objects, _ = find_objects(["005_tomato_soup_can"], shared=shared_data / "meshes", note=lambda _: None)
     case = make_cases(objects, views=[3], conditions=["clean"])[0]
     with np.load(prepare_case(case, str(tmp_path))["file"]) as data:
         cloud = Cloud(data["points"], viewpoint=np.zeros(3))
@@ -240,3 +241,29 @@ def test_join_revolved_on_a_bare_table_leaves_it_whole():
     layers = layers if isinstance(layers, list) else [layers]
     assert len(layers) == 1 and len(layers[0]) == 5000
     assert "nothing separated" in layers[0].meta["report"]["warnings"][-1]
+
+
+def test_segments_seen_edge_on_join_their_heaviest_reliable_neighbour():
+    # segments 0 (heavy, reliable), 1 (light, reliable), 2 and 3 (edge-on strips; 3 touches only 2 and 1)
+    labels = np.array([0, 0, 0, 1, 2, 2, 3])
+    pairs = np.array([[0, 4], [3, 4], [5, 6], [6, 3]])
+    sizes = np.ones(7)
+    unreliable = np.array([False, False, False, False, True, True, True])
+    merged = merge_unreliable(labels, pairs, sizes, unreliable)
+    assert merged[4] == merged[5] == 0  # the heaviest reliable neighbour, not segment 1
+    assert merged[6] == 1  # a strip touching a strip and a reliable segment: the reliable one
+    assert np.array_equal(merge_unreliable(labels, pairs, sizes, np.zeros(7, bool)), labels)
+
+
+def test_a_box_side_seen_edge_on_stays_with_the_box(shared_data, tmp_path):
+    """The benchmark's sample box on its table, view 3: its grazing side faces came apart in four strips
+    (1883, 747, 308 and 243 points beside 21310), and each was completed on its own (F@1 % 0.85 -> 0.99)."""
+    from benchmarks.cases import find_objects, make_cases, prepare_case
+
+    objects, _ = find_objects(["box"], shared=shared_data / "meshes", note=lambda _: None)
+    case = make_cases(objects, views=[3], conditions=["clean"])[0]
+    with np.load(prepare_case(case, str(tmp_path))["file"]) as data:
+        points, labels = data["points"], data["labels"]
+    layers = separate(Cloud(points, viewpoint=np.zeros(3)), split="convexity", min_cluster_size=220)
+    objects = [layer for layer in layers if layer.role == "object"]
+    assert len(objects) == 1 and len(objects[0]) >= 0.99 * (labels >= 0).sum()
