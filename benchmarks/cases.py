@@ -159,8 +159,9 @@ def views_of(name: str) -> np.ndarray:
 def make_cases(objects: Sequence[Obj], views: Sequence[int] = tuple(range(VIEWS)),
                conditions: Sequence[str] = tuple(CONDITIONS), twins: bool = False) -> list[Case]:
     """Every (object, view, condition), in that order. With ``twins``, every table view is scanned a
-    second time from the same pose without its table (id ``OBJECT__vN-float__CONDITION``): the
-    object-only form of the very same view, for a paired table-form comparison."""
+    second time from the same pose without its table (id ``OBJECT__vN-float__CONDITION``, the same seed:
+    the same noise draw and ground-truth samples): the object-only form of the very same view, for a
+    paired table-form comparison."""
     cases = []
     for obj in objects:
         drawn = views_of(obj.name)
@@ -170,10 +171,10 @@ def make_cases(objects: Sequence[Obj], views: Sequence[int] = tuple(range(VIEWS)
             if twins and view in TABLE_VIEWS:
                 forms.append((f"v{view}-float", False))
             for condition in conditions:
+                seed = seed_of(f"{obj.name}__v{view}__{condition}")  # a twin shares its noise and samples
                 for name, table in forms:
-                    cid = f"{obj.name}__{name}__{condition}"
-                    cases.append(Case(cid, obj.name, obj.cls, obj.half, view, azimuth, elevation, distance,
-                                      table, condition, obj.path, seed_of(cid)))
+                    cases.append(Case(f"{obj.name}__{name}__{condition}", obj.name, obj.cls, obj.half, view, azimuth,
+                                      elevation, distance, table, condition, obj.path, seed))
     return cases
 
 

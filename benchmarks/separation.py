@@ -157,8 +157,9 @@ def lccp_driver(out: Path = HERE / "out" / "lccp_driver") -> Path:
     if shutil.which("pkg-config") is None or subprocess.run(["pkg-config", "--exists", "pcl_segmentation"]).returncode:
         raise Unavailable("PCL is absent (no pkg-config pcl_segmentation; Debian: apt-get install libpcl-dev)")
     built = subprocess.run(["bash", str(HERE / "lccp" / "build.sh"), str(out)], capture_output=True, text=True)
-    if built.returncode:
-        raise Unavailable(f"the LCCP driver did not build: {(built.stderr or built.stdout).strip().splitlines()[-1:]}")
+    if built.returncode:  # PCL is there: a build that fails is a defect, not a reason to skip
+        lines = (built.stderr or built.stdout).strip().splitlines()
+        raise RuntimeError(f"the LCCP driver did not build: {lines[-1] if lines else 'no output'}")
     return out
 
 
@@ -181,9 +182,13 @@ def lccp_with(name: str, driver: Path | None = None) -> Callable:
                 stream.write(np.uint64(len(cloud)).tobytes())
                 stream.write(np.ascontiguousarray(cloud.points, dtype=np.float32).tobytes())
                 stream.write(np.ascontiguousarray(colours).tobytes())
-            subprocess.run([str(driver), str(source), str(target), *(str(settings[k]) for k in order)], check=True,
-                           capture_output=True)
+            done = subprocess.run([str(driver), str(source), str(target), *(str(settings[k]) for k in order)],
+                                  capture_output=True, text=True)
+            if done.returncode:
+                raise RuntimeError(f"{driver.name} exited {done.returncode}: {done.stderr.strip()[-300:]}")
             data = target.read_bytes()
+        if len(data) != 4 * len(cloud) + 8:
+            raise RuntimeError(f"{driver.name} wrote {len(data)} bytes for {len(cloud)} points")
         ids = np.frombuffer(data[:4 * len(cloud)], dtype=np.int32).astype(np.int64)
         found, inverse, counts = np.unique(ids, return_inverse=True, return_counts=True)
         ids[(counts < LCCP_MIN_POINTS)[inverse.reshape(-1)] & (ids >= 0)] = -1

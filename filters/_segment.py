@@ -149,15 +149,17 @@ def merge_small(labels: np.ndarray, pairs: np.ndarray, sizes_of: np.ndarray, min
 
 
 def merge_unreliable(labels: np.ndarray, pairs: np.ndarray, sizes_of: np.ndarray, unreliable_of: np.ndarray,
-                     share: float = 0.5, max_rounds: int = 4) -> np.ndarray:
+                     share: float = 0.5, max_rounds: int = 64) -> np.ndarray:
     """Give every segment most of whose weight (more than ``share``) lies on unreliable patches (seen edge-on:
     their normals say nothing of convexity) to the heaviest reliable segment it touches. ``labels`` (v,) per
     node, ``pairs`` (m, 2) adjacency, ``sizes_of`` (v,) node weights, ``unreliable_of`` (v,) bool; returns the
     new (v,) labels (a strip of a box's side seen edge-on goes back to the box)."""
-    for _ in range(max_rounds):  # a weak strip may touch only other weak ones until they have moved
-        count = int(labels.max()) + 1
-        weight = np.bincount(labels, sizes_of, minlength=count)
-        weak = np.bincount(labels, sizes_of * unreliable_of, minlength=count) > share * weight
+    count = int(labels.max()) + 1
+    weight = np.bincount(labels, sizes_of, minlength=count)
+    # weak or not is judged once, on the segments as cut: a reliable segment that takes a strip stays
+    # reliable (and never moves), and a strip that joins a reliable one makes it no weaker
+    weak = np.bincount(labels, sizes_of * unreliable_of, minlength=count) > share * weight
+    for _ in range(max_rounds):  # a strip may touch only other strips until one of them has moved
         a, b = labels[pairs[:, 0]], labels[pairs[:, 1]]
         a, b = np.r_[a, b], np.r_[b, a]
         moves = weak[a] & ~weak[b]
@@ -170,6 +172,7 @@ def merge_unreliable(labels: np.ndarray, pairs: np.ndarray, sizes_of: np.ndarray
         target = np.arange(count)
         target[a[first]] = b[first]
         labels = target[labels]
+        weight = np.bincount(labels, sizes_of, minlength=count)  # a moved strip's label is its target's now
     return labels
 
 

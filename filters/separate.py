@@ -187,8 +187,9 @@ _LOG = logging.getLogger(__name__)
 
 
 def _left_whole(cloud: Cloud, report: dict, warning: str) -> Cloud:
-    """The scene unchanged, with ``warning`` in its report, as its ``notice`` (the line ``symfilter
-    run`` prints for the scan) and on one log line (stderr by default, for the Python API)."""
+    """The scene's points unchanged (as given: the caller may have made it the support layer), with
+    ``warning`` in its report, as its ``notice`` (the line ``symfilter run`` prints for the scan) and on
+    one log line (stderr by default, for the Python API)."""
     notice = f"separate: {cloud.name}: {warning}"
     _LOG.warning(notice)
     return cloud.with_meta(report={**report, "warnings": [warning], "notice": notice})

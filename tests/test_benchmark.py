@@ -91,7 +91,7 @@ def test_table_twins_scan_each_table_view_again_without_its_table(tiny, tmp_path
     assert [c.id for c in twinned] == ["box__v0__clean", "box__v1__clean", "box__v1-float__clean"]
     assert twinned[:2] == plain
     standing, twin = twinned[1:]
-    assert standing.table and not twin.table
+    assert standing.table and not twin.table and twin.seed == standing.seed
     assert (twin.view, twin.azimuth, twin.elevation, twin.distance) == (1, *[getattr(standing, k) for k in
                                                                               ("azimuth", "elevation", "distance")])
     scans = []

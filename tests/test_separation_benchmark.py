@@ -56,8 +56,8 @@ def test_pcl_lccp_reference_separates_two_boxes_on_a_table(tmp_path):
 
     from symfilter.plugin import Cloud
 
-    try:
-        driver = separation.lccp_driver(tmp_path / "lccp_driver")
+    try:  # skips only without PCL: a driver that does not build or run fails the test
+        driver = separation.lccp_driver()
     except separation.Unavailable as why:
         pytest.skip(str(why))
     assert driver.is_file()
@@ -78,3 +78,5 @@ def test_pcl_lccp_reference_separates_two_boxes_on_a_table(tmp_path):
     first, second = labels.ids[len(table):len(table) + 1800], labels.ids[len(table) + 1800:]
     assert (first >= 0).mean() > 0.9 and (second >= 0).mean() > 0.9
     assert not set(np.unique(first[first >= 0])) & set(np.unique(second[second >= 0]))  # apart
+    behind = separation.lccp_with("lccp-pcl-tuned", driver)(cloud.replace(points=points - (0, 0, 1.0)))
+    assert behind.ids.shape == (len(points),)  # points behind the camera: no segment, no crash

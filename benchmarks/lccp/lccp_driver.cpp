@@ -7,8 +7,9 @@
 //
 // IN.bin: uint64 n, then n x 3 float32 xyz (metres, camera frame), then n x 3 uint8 rgb.
 // OUT.bin: n int32 labels (-1: the plane or no segment), then float64 seconds of the segmentation
-// alone (plane, supervoxels, LCCP; not the file I/O). Built by benchmarks/lccp/build.sh against
-// Debian's libpcl-dev; the benchmark skips it, with the reason, where PCL is absent.
+// alone (plane, supervoxels, LCCP; not the file I/O). Points at z <= 0 (behind the camera) get -1.
+// Built by benchmarks/lccp/build.sh against Debian's libpcl-dev; the benchmark skips it, with the
+// reason, where PCL is absent.
 #include <chrono>
 #include <cstdint>
 #include <cstdio>
@@ -76,8 +77,8 @@ int main(int argc, char** argv) {
   for (int i : inliers.indices) on_plane[i] = 1;
   pcl::PointCloud<PointT>::Ptr rest(new pcl::PointCloud<PointT>);
   std::vector<std::uint64_t> rest_index;
-  for (std::uint64_t i = 0; i < n; ++i)
-    if (!on_plane[i]) { rest->push_back((*cloud)[i]); rest_index.push_back(i); }
+  for (std::uint64_t i = 0; i < n; ++i)  // supervoxels' camera transform needs z > 0 (PCL aborts otherwise)
+    if (!on_plane[i] && (*cloud)[i].z > 0.0f) { rest->push_back((*cloud)[i]); rest_index.push_back(i); }
 
   std::vector<std::int32_t> labels(n, -1);
   if (!rest->empty()) {
@@ -111,8 +112,8 @@ int main(int argc, char** argv) {
 
   std::FILE* out = std::fopen(argv[2], "wb");
   if (!out) { std::perror(argv[2]); return 1; }
-  std::fwrite(labels.data(), sizeof(std::int32_t), n, out);
-  std::fwrite(&seconds, sizeof seconds, 1, out);
-  std::fclose(out);
+  const bool written = std::fwrite(labels.data(), sizeof(std::int32_t), n, out) == n &&
+                       std::fwrite(&seconds, sizeof seconds, 1, out) == 1;
+  if (std::fclose(out) != 0 || !written) { std::fprintf(stderr, "%s: write failed\n", argv[2]); return 1; }
   return 0;
 }

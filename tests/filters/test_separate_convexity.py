@@ -253,11 +253,21 @@ def test_segments_seen_edge_on_join_their_heaviest_reliable_neighbour():
     assert merged[4] == merged[5] == 0  # the heaviest reliable neighbour, not segment 1
     assert merged[6] == 1  # a strip touching a strip and a reliable segment: the reliable one
     assert np.array_equal(merge_unreliable(labels, pairs, sizes, np.zeros(7, bool)), labels)
+    # a small reliable segment (1) that takes a strip (2) stays itself: it never moves into the heavy one (0)
+    labels = np.array([0] * 10 + [1, 1] + [2] * 5)
+    pairs = np.array([[9, 10], [11, 12], [12, 13], [13, 14], [14, 15], [15, 16]])
+    unreliable = np.r_[np.zeros(12, bool), np.ones(5, bool)]
+    assert merge_unreliable(labels, pairs, np.ones(17), unreliable).tolist() == [0] * 10 + [1] * 7
+    # a chain of strips, each touching the next, all go to the one reliable segment at its end
+    labels, pairs = np.arange(6), np.c_[np.arange(5), np.arange(1, 6)]
+    unreliable = np.r_[False, np.ones(5, bool)]
+    assert merge_unreliable(labels, pairs, np.ones(6), unreliable).tolist() == [0] * 6
 
 
 def test_a_box_side_seen_edge_on_stays_with_the_box(shared_data, tmp_path):
-    """The benchmark's sample box on its table, view 3: its grazing side faces came apart in four strips
-    (1883, 747, 308 and 243 points beside 21310), and each was completed on its own (F@1 % 0.85 -> 0.99)."""
+    """The benchmark's sample box on its table, view 3: its grazing side faces came apart in four pieces
+    beside 21310 points (1883, 747, 308 and 243); the three seen mostly edge-on go back, except the strip
+    that joined the 308-point piece (reliable: it keeps its strip and stays apart)."""
     from benchmarks.cases import find_objects, make_cases, prepare_case
 
     objects, _ = find_objects(["box"], shared=shared_data / "meshes", note=lambda _: None)
@@ -266,4 +276,4 @@ def test_a_box_side_seen_edge_on_stays_with_the_box(shared_data, tmp_path):
         points, labels = data["points"], data["labels"]
     layers = separate(Cloud(points, viewpoint=np.zeros(3)), split="convexity", min_cluster_size=220)
     objects = [layer for layer in layers if layer.role == "object"]
-    assert len(objects) == 1 and len(objects[0]) >= 0.99 * (labels >= 0).sum()
+    assert [len(o) for o in objects] == [23421, 1070] and sum(map(len, objects)) >= 0.99 * (labels >= 0).sum()
