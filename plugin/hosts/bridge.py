@@ -52,6 +52,10 @@ def run(name: str, request: dict[str, Any], source: Path, out_dir: Path) -> dict
     # MeshLab labels a loaded layer by its file name; our layers are named by the stem
     name = stem if stem and f".{suffix.lower()}" in KNOWN_EXTENSIONS else label
     cloud = cloud.replace(name=name, meta=request.get("meta") or {})
+    if "object" in cloud.attrs and len(cloud) and (cloud.attrs["object"] < 0).all():
+        # MeshLab keeps no roles: a layer none of whose points belongs to an object is a scene's support
+        # (a table with nothing on it, as separate left it), which per-object filters must leave alone
+        cloud = cloud.replace(role="support")
     doc, entries = Engine([step]).run(cloud)  # refuses a layer that lacks what the filter requires
     out_dir.mkdir(parents=True, exist_ok=True)
     layers = []

@@ -170,3 +170,18 @@ def test_the_bridge_refuses_a_layer_without_what_the_filter_requires(tmp_path):
     with pytest.raises(ContractError, match="attribute 'plane'"):
         bridge.run("make-corners", {"params": {}, "meta": {"planes": []}}, tmp_path / "in.ply", tmp_path / "out")
     assert not (tmp_path / "out").exists()
+
+
+def test_the_bridge_leaves_a_layer_without_objects_alone(tmp_path):
+    # MeshLab keeps no layer roles: separate's support layer (object -1 everywhere, e.g. a table with nothing
+    # on it, left whole) comes back through the bridge unchanged by a completion filter
+    from symfilter.plugin.hosts import bridge
+    from symfilter.plugin.io import save_ply
+
+    box = load_scan(SAMPLES / "scans" / "box.ply")
+    for objects, completed in ((np.full(len(box), -1), False), (np.zeros(len(box)), True)):
+        save_ply(box.with_attrs(object=objects.astype(np.int32)), tmp_path / "in.ply")
+        listing = bridge.run("symmetry-complete", {"params": {}}, tmp_path / "in.ply", tmp_path / f"out{completed}")
+        layers = listing["layers"]
+        assert (layers[0]["points"] > len(box)) is completed, listing
+        assert layers[0]["role"] == ("object" if completed else "support")
