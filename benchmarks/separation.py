@@ -265,9 +265,13 @@ def run(methods: Sequence[str], halves: Sequence[str], data: Path = SHARED_SCANS
         work = cloud.replace(attrs={"point_id": cloud.attrs["point_id"]})  # no ground truth inside the method
         for name, separate in runners.items():
             start, start_cpu = time.perf_counter(), time.process_time()
-            layers = separate(work)
+            try:
+                layers = separate(work)
+            except Exception as error:  # one failing scene is scored as finding nothing, not the end of the run
+                report(f"{scene.name:8s} {scene.half:9s} {name:10s} failed: {type(error).__name__}: {error}")
+                layers = Labels(np.full(len(cloud), -1, dtype=np.int64), float("nan"))
             seconds, cpu = time.perf_counter() - start, time.process_time() - start_cpu
-            if isinstance(layers, Labels):  # a reference method: its own clock (one thread), no process start
+            if isinstance(layers, Labels) and np.isfinite(layers.seconds):  # a reference method: its own clock
                 seconds = cpu = layers.seconds
             if not labelled:
                 results[name].append(SceneScore(scene, [], 0, 0, seconds, cpu))

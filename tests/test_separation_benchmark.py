@@ -80,3 +80,17 @@ def test_pcl_lccp_reference_separates_two_boxes_on_a_table(tmp_path):
     assert not set(np.unique(first[first >= 0])) & set(np.unique(second[second >= 0]))  # apart
     behind = separation.lccp_with("lccp-pcl-tuned", driver)(cloud.replace(points=points - (0, 0, 1.0)))
     assert behind.ids.shape == (len(points),)  # points behind the camera: no segment, no crash
+
+
+def test_a_method_that_fails_on_a_scene_scores_it_as_finding_nothing(shared_data, monkeypatch):
+    said = []
+
+    def broken(cloud):
+        raise ValueError("no luck")
+
+    monkeypatch.setitem(separation.METHODS, "broken", ("a method that always fails", lambda: broken))
+    monkeypatch.setattr(separation, "scenes", lambda all_scenes=separation.scenes(): [s for s in all_scenes if s.name == "test0"])
+    results = separation.run(["broken"], ["reporting"], shared_data / "real-scans", report=said.append, timing=False)
+    (score,) = results["broken"]
+    assert score.missed == len(score.best_iou) == 2 and score.outputs == 0
+    assert any("failed: ValueError: no luck" in line for line in said)
