@@ -235,13 +235,13 @@ def table_form_table(rows: Sequence[dict], methods: Sequence[Method]) -> str:
     body = []
     for method in methods:
         for condition in CONDITION_NAMES:
-            table = [r for r in select(rows, method=method.name, condition=condition) if r["table"]]
+            runs = select(rows, method=method.name, condition=condition)
+            table = [r for r in runs if r["table"]]
             twins = [by_case.get((method.name, twin_of(r["case"], r["view"]))) for r in table]
             pairs = [(r, t) for r, t in zip(table, twins) if t is not None]
             if not pairs:
                 continue
-            other = [r for r in select(rows, method=method.name, condition=condition)
-                     if not r["table"] and "-float__" not in r["case"]]
+            other = [r for r in runs if not r["table"] and "-float__" not in r["case"]]
             deltas = [float(r["fscore"]) - float(t["fscore"]) for r, t in pairs]
             body.append([method.name, condition, str(len(pairs)), _fmt(median([r for r, _ in pairs], "fscore")),
                          _fmt(median([t for _, t in pairs], "fscore")), _fmt(float(np.median(deltas)), 3),

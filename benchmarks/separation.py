@@ -190,7 +190,7 @@ def lccp_with(name: str, driver: Path | None = None) -> Callable:
         if len(data) != 4 * len(cloud) + 8:
             raise RuntimeError(f"{driver.name} wrote {len(data)} bytes for {len(cloud)} points")
         ids = np.frombuffer(data[:4 * len(cloud)], dtype=np.int32).astype(np.int64)
-        found, inverse, counts = np.unique(ids, return_inverse=True, return_counts=True)
+        _, inverse, counts = np.unique(ids, return_inverse=True, return_counts=True)
         ids[(counts < LCCP_MIN_POINTS)[inverse.reshape(-1)] & (ids >= 0)] = -1
         return Labels(ids, float(np.frombuffer(data[4 * len(cloud):], dtype=np.float64)[0]))
 
@@ -206,7 +206,7 @@ METHODS: dict[str, tuple[str, Callable[[], Callable]]] = {
     "whole": ("the same with join_revolved=True (tabletop-complete.mlx: whole objects for completion)",
               lambda: separate_with(split="convexity", min_cluster_size=220, join_revolved=True)),
     "lccp-pcl": ("reference: PCL 1.13's LCCP, the example's defaults (C++ driver benchmarks/lccp/; needs libpcl-dev); "
-                 "segments under 220 points dropped, as for tabletop.mlx",
+                 f"segments under {LCCP_MIN_POINTS} points dropped, as for tabletop.mlx",
                  lambda: lccp_with("lccp-pcl")),
     "lccp-pcl-tuned": ("reference: PCL's LCCP with the issue's tuned settings (voxel 5 mm, seed 15 mm, concavity "
                        "20 deg, sanity criterion, segments of at least 20 supervoxels)",

@@ -117,6 +117,17 @@ def convex_edges(centroids: np.ndarray, normals: np.ndarray, pairs: np.ndarray, 
     return keep
 
 
+def _to_heaviest(a: np.ndarray, b: np.ndarray, weight: np.ndarray, count: int) -> np.ndarray:
+    """(count,) target of every segment for the candidate moves ``a[i] -> b[i]`` (k,): each segment that
+    may move goes to its heaviest candidate (the lowest label on a tie), every other one stays."""
+    order = np.lexsort((b, -weight[b], a))
+    a, b = a[order], b[order]
+    first = np.r_[True, a[1:] != a[:-1]]
+    target = np.arange(count)
+    target[a[first]] = b[first]
+    return target
+
+
 def merge_small(labels: np.ndarray, pairs: np.ndarray, sizes_of: np.ndarray, min_size: float,
                 max_rounds: int = 8) -> np.ndarray:
     """Give every segment lighter than ``min_size`` to the heaviest segment it touches, as LCCP's
@@ -137,11 +148,7 @@ def merge_small(labels: np.ndarray, pairs: np.ndarray, sizes_of: np.ndarray, min
         a, b = a[moves], b[moves]
         if not len(a):
             break
-        order = np.lexsort((b, -weight[b], a))
-        a, b = a[order], b[order]
-        first = np.r_[True, a[1:] != a[:-1]]
-        target = np.arange(count)
-        target[a[first]] = b[first]
+        target = _to_heaviest(a, b, weight, count)
         while not np.array_equal(target[target], target):
             target = target[target]
         labels = target[labels]
@@ -166,12 +173,7 @@ def merge_unreliable(labels: np.ndarray, pairs: np.ndarray, sizes_of: np.ndarray
         a, b = a[moves], b[moves]
         if not len(a):
             break
-        order = np.lexsort((b, -weight[b], a))
-        a, b = a[order], b[order]
-        first = np.r_[True, a[1:] != a[:-1]]
-        target = np.arange(count)
-        target[a[first]] = b[first]
-        labels = target[labels]
+        labels = _to_heaviest(a, b, weight, count)[labels]
         weight = np.bincount(labels, sizes_of, minlength=count)  # a moved strip's label is its target's now
     return labels
 
