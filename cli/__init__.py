@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import functools
 import json
+import math
 import stat
 import sys
 from pathlib import Path
@@ -14,7 +15,7 @@ import click
 from symfilter.cli.options import to_click
 from symfilter.plugin import registry
 from symfilter.plugin.batch import DEFAULT_TIMEOUT
-from symfilter.plugin.io import DEFAULT_MAX_FILE_MB, DEFAULT_MAX_POINTS
+from symfilter.plugin.io import DEFAULT_MAX_FILE_MB, DEFAULT_MAX_POINTS, INTRINSICS
 from symfilter.plugin.mlx import ChainError, read_mlx, write_mlx
 
 EXIT_SOME_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 1, 2, 130
@@ -33,6 +34,21 @@ def main():
     Filters compose in MeshLab filter scripts (.mlx) next to MeshLab's own filters.
     Start with `symfilter filters`, then `symfilter run CHAIN.mlx SCANS/`.
     """
+
+
+def _parse_intrinsics(ctx, param, value):
+    """``FX,FY,CX,CY`` (four positive pixel values) as a dict, or None."""
+    if value is None:
+        return None
+    parts = value.replace(" ", "").split(",")
+    try:
+        numbers = [float(part) for part in parts]
+    except ValueError:
+        numbers = []
+    if len(numbers) != len(INTRINSICS) or not all(math.isfinite(x) and x > 0 for x in numbers):
+        raise click.BadParameter(f"{value!r}: give four positive numbers FX,FY,CX,CY in pixels, "
+                                 "e.g. 525,525,319.5,239.5")
+    return dict(zip(INTRINSICS, numbers))
 
 
 @main.command(epilog="Exit status: 0 all scans ok (or up to date), 1 some scans failed (the others are "
@@ -58,7 +74,14 @@ def main():
               help="Refuse input files larger than this.")
 @click.option("--max-points", type=click.IntRange(min=1), default=DEFAULT_MAX_POINTS, show_default=True,
               help="Refuse scans with more points than this.")
-def run(chain_file, inputs, out_dir, jobs, dask_address, timeout, resume, reproducible, max_file_mb, max_points):
+@click.option("--intrinsics", metavar="FX,FY,CX,CY", callback=_parse_intrinsics,
+              help="Pinhole intrinsics of depth images, in pixels, over any camera_params.json; with them every "
+                   "PNG but NAME-color.png is a 16-bit depth image (a TUM depth/ folder).")
+@click.option("--depth-scale", type=click.FloatRange(min=0, min_open=True), metavar="UNITS",
+              help="Depth image units per metre, over camera_params.json: 1000 for millimetres (RealSense, "
+                   "Kinect; the default), 5000 for TUM.")
+def run(chain_file, inputs, out_dir, jobs, dask_address, timeout, resume, reproducible, max_file_mb, max_points,
+        intrinsics, depth_scale):
     """Apply the filter script CHAIN (.mlx) to every scan in INPUT (files and/or folders).
 
     For each scan STEM it writes OUT/STEM.ply (all final layers merged, with `object` and
@@ -78,13 +101,16 @@ def run(chain_file, inputs, out_dir, jobs, dask_address, timeout, resume, reprod
     special = [p for p in inputs if not p.is_dir() and not p.is_file()]
     if special:
         _fail(f"{special[0]}: not a regular file or folder ({_file_kind(special[0])}); give scans as files")
-    paths = discover(inputs)
+    camera = {**(intrinsics or {}), **({} if depth_scale is None else {"depth_scale": depth_scale})} or None
+    paths = discover(inputs, camera)
     if not paths:
-        _fail(f"no scans found in {', '.join(map(str, inputs))} (known extensions: ply pcd xyz pts obj off stl e57 ..., and NAME-depth.png beside a camera_params.json)")
+        _fail(f"no scans found in {', '.join(map(str, inputs))} (known extensions: ply pcd xyz pts obj off stl e57 ..., "
+              "and NAME-depth.png beside a camera_params.json, or any PNG with --intrinsics)")
     executor = _dask_executor(dask_address, jobs, len(paths)) if dask_address is not None else None
     try:
         outcomes = run_batch(chain, paths, out_dir, jobs=jobs, timeout=timeout, resume=resume, executor=executor,
-                             reproducible=reproducible, max_file_mb=max_file_mb, max_points=max_points)
+                             reproducible=reproducible, max_file_mb=max_file_mb, max_points=max_points,
+                             camera=camera)
     except ValueError as error:
         _fail(str(error))
     except BatchInterrupted as interrupt:

@@ -64,13 +64,13 @@ class BatchInterrupted(Exception):
         self.signum, self.outcomes = signum, outcomes
 
 
-def discover(inputs: Iterable[str | os.PathLike]) -> list[Path]:
-    """Files among ``inputs`` (folders recursed: known extensions and RGB-D depth images), sorted,
-    without repeats."""
+def discover(inputs: Iterable[str | os.PathLike], camera: dict[str, float] | None = None) -> list[Path]:
+    """Files among ``inputs`` (folders recursed: known extensions and RGB-D depth images; with
+    intrinsics in ``camera``, every PNG but ``NAME-color.png``), sorted, without repeats."""
     found: list[Path] = []
     for item in map(Path, inputs):
         if item.is_dir():
-            found += sorted(p for p in item.rglob("*") if p.is_file() and is_scan_file(p)
+            found += sorted(p for p in item.rglob("*") if p.is_file() and is_scan_file(p, camera)
                             and not any(part.startswith(".") for part in p.relative_to(item).parts))
         else:
             found.append(item)
@@ -195,8 +195,10 @@ class OutputError(OSError):
 
 def build_outputs(path: Path, stem: str, chain: Chain, *, chain_hash: str | None = None, reproducible: bool = False,
                   max_file_mb: float = DEFAULT_MAX_FILE_MB, max_points: int = DEFAULT_MAX_POINTS,
+                  camera: dict[str, float] | None = None,
                   progress: Callable[[int, Any], None] | None = None) -> tuple[ScanOutcome, dict[str, bytes] | None]:
     """Load one scan and run the chain; return its outcome and every output file's bytes (None on failure).
+    ``camera``: depth-image intrinsics and scale given on the command line (see :func:`load_scan`).
 
     Warnings raised on the way (numpy on a degenerate cloud, ...) go into the JSON report under
     ``warnings`` instead of the terminal.
@@ -211,7 +213,7 @@ def build_outputs(path: Path, stem: str, chain: Chain, *, chain_hash: str | None
             warnings.simplefilter("always")
             warnings.simplefilter("ignore", DeprecationWarning)
             warnings.simplefilter("ignore", PendingDeprecationWarning)
-            cloud = load_scan(path, max_file_mb=max_file_mb, max_points=max_points)
+            cloud = load_scan(path, max_file_mb=max_file_mb, max_points=max_points, camera=camera)
             input_hash = file_sha256(path)
             run = Engine(chain).run(Document([cloud.replace(name=stem)], source=str(path)), progress=progress)
             doc, entries, result = run.document, run.reports, run.result()
@@ -226,6 +228,8 @@ def build_outputs(path: Path, stem: str, chain: Chain, *, chain_hash: str | None
             "filters": entries, "seconds": round(time.perf_counter() - start, 4),
             "peak_memory_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1),
         }
+        if camera:
+            report["camera_options"] = camera
         if caught:
             report["warnings"] = sorted({f"{w.category.__name__}: {w.message}" for w in caught})
         if reproducible:
@@ -337,8 +341,9 @@ def _without_timings(value: Any) -> Any:
     return value
 
 
-def completed_outcome(path: Path, stem: str, out_dir: Path, chain_hash: str) -> ScanOutcome | None:
-    """The outcome of an earlier run if its complete output set matches this input and chain."""
+def completed_outcome(path: Path, stem: str, out_dir: Path, chain_hash: str,
+                      camera: dict[str, float] | None = None) -> ScanOutcome | None:
+    """The outcome of an earlier run if its complete output set matches this input, chain and camera options."""
     import defusedxml.ElementTree as SafeET
 
     layers, ply, mlp, report_path = (out_dir / name for name in output_names(stem))
@@ -347,6 +352,8 @@ def completed_outcome(path: Path, stem: str, out_dir: Path, chain_hash: str) -> 
             return None
         report = json.loads(report_path.read_text())
         if report.get("chain_sha256") != chain_hash or report.get("input_sha256") != file_sha256(path):
+            return None
+        if (report.get("camera_options") or None) != (camera or None):
             return None
         listed = [mesh.get("filename", "") for mesh in SafeET.fromstring(mlp.read_bytes()).iter("MLMesh")]
         if not listed or not all((out_dir / name).is_file() for name in listed):
@@ -750,7 +757,8 @@ def run_batch(chain: Chain, paths: list[Path], out_dir: Path, *, jobs: int = 1, 
     timeout
         Seconds a scan may take before its worker is killed (0: no limit).
     resume
-        Skip scans whose complete output set records the same input and chain hashes.
+        Skip scans whose complete output set records the same input and chain hashes (and ``camera``
+        options).
     executor
         Where the scans run instead of local workers (``jobs`` is then unused): an object whose
         ``run(chain, todo, stage_root, out_dir, timeout=, options=, on_done=)`` stages and commits
@@ -775,7 +783,7 @@ def run_batch(chain: Chain, paths: list[Path], out_dir: Path, *, jobs: int = 1, 
     outcomes: dict[int, ScanOutcome] = {}
     todo = []
     for index, (path, stem) in enumerate(zip(paths, stems)):
-        done = completed_outcome(path, stem, out_dir, chain_hash) if resume else None
+        done = completed_outcome(path, stem, out_dir, chain_hash, options.get("camera")) if resume else None
         if done is None:
             todo.append(_Job(index, path, stem))
         else:

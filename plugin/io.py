@@ -51,8 +51,12 @@ class ScanError(ValueError):
 # reading
 # --------------------------------------------------------------------------------------------
 def load_scan(path: str | os.PathLike, *, max_file_mb: float = DEFAULT_MAX_FILE_MB,
-              max_points: int = DEFAULT_MAX_POINTS) -> Cloud:
+              max_points: int = DEFAULT_MAX_POINTS, camera: dict[str, float] | None = None) -> Cloud:
     """Read one scan into a Cloud; non-finite points are dropped (organized PCD), empty loads refused.
+
+    ``camera`` (``fx fy cx cy`` in pixels and/or ``depth_scale``, as ``symfilter run --intrinsics
+    --depth-scale`` give them) overrides ``camera_params.json``; with ``fx fy cx cy`` every PNG but
+    ``NAME-color.png`` is a depth image (a TUM ``depth/`` folder has no JSON).
 
     Raises
     ------
@@ -67,8 +71,11 @@ def load_scan(path: str | os.PathLike, *, max_file_mb: float = DEFAULT_MAX_FILE_
         raise ScanError("no such file") from None
     if not stat.S_ISREG(mode):
         raise ScanError(f"not a regular file ({file_kind(mode)})")
-    if is_depth_frame(path):
+    if is_depth_frame(path, camera):
         suffix = DEPTH_SUFFIX
+    elif suffix == ".png":
+        raise ScanError("a PNG is read as a depth image only beside a camera_params.json or with "
+                        "--intrinsics FX,FY,CX,CY")
     elif suffix not in KNOWN_EXTENSIONS:
         raise ScanError(f"unknown format {suffix!r}; known: {' '.join(sorted(KNOWN_EXTENSIONS))}")
     size = path.stat().st_size
@@ -78,7 +85,8 @@ def load_scan(path: str | os.PathLike, *, max_file_mb: float = DEFAULT_MAX_FILE_
         raise ScanError(f"file is {size / 2**20:.0f} MB, over the {max_file_mb:g} MB limit (--max-file-mb)")
     try:
         if suffix == DEPTH_SUFFIX:
-            cloud = read_rgbd(path)
+            cloud = read_rgbd(path, intrinsics=frame_intrinsics(path, camera),
+                              depth_scale=(camera or {}).get("depth_scale"))
         elif suffix == ".ply":
             cloud = _read_ply(path)
         elif suffix == ".pcd":
@@ -94,16 +102,33 @@ def load_scan(path: str | os.PathLike, *, max_file_mb: float = DEFAULT_MAX_FILE_
     return _checked(cloud, max_points)
 
 
-def is_scan_file(path: str | os.PathLike) -> bool:
+def is_scan_file(path: str | os.PathLike, camera: dict[str, float] | None = None) -> bool:
     """Whether ``load_scan`` reads ``path`` as a scan: a known extension, or the depth image of an
     RGB-D frame (its colour image is part of that frame, not a scan of its own)."""
     path = Path(path)
-    return path.suffix.lower() in KNOWN_EXTENSIONS or is_depth_frame(path)
+    return path.suffix.lower() in KNOWN_EXTENSIONS or is_depth_frame(path, camera)
 
 
-def is_depth_frame(path: Path) -> bool:
-    """``NAME-depth.png`` with a ``camera_params.json`` beside it."""
-    return path.name.lower().endswith(DEPTH_SUFFIX) and (path.parent / CAMERA_PARAMS).is_file()
+#: the intrinsics ``symfilter run --intrinsics`` gives, in this order
+INTRINSICS = ("fx", "fy", "cx", "cy")
+
+
+def is_depth_frame(path: Path, camera: dict[str, float] | None = None) -> bool:
+    """``NAME-depth.png`` with a ``camera_params.json`` beside it; with intrinsics in ``camera``, any
+    PNG but ``NAME-color.png``."""
+    name = Path(path).name.lower()
+    if camera and all(k in camera for k in INTRINSICS):
+        return name.endswith(".png") and not name.endswith(COLOR_SUFFIX)
+    return name.endswith(DEPTH_SUFFIX) and (Path(path).parent / CAMERA_PARAMS).is_file()
+
+
+def frame_intrinsics(depth_path: Path, camera: dict[str, float] | None = None) -> dict[str, float]:
+    """The intrinsics of a depth image: ``camera_params.json`` beside it, ``camera``'s values over them."""
+    given = {k: float(v) for k, v in (camera or {}).items() if k in INTRINSICS}
+    json_path = Path(depth_path).parent / CAMERA_PARAMS
+    if len(given) == len(INTRINSICS) and not json_path.is_file():
+        return given
+    return {**read_intrinsics(json_path), **given}
 
 
 def read_intrinsics(path: str | os.PathLike) -> dict[str, float]:
@@ -158,8 +183,10 @@ def read_rgbd(depth_path: str | os.PathLike, *, intrinsics: dict[str, float] | N
     if expected[0] is not None and (int(expected[0]), int(expected[1] or height)) != (width, height):
         raise ScanError(f"depth image is {width} x {height} but {CAMERA_PARAMS} says "
                         f"{int(expected[0])} x {int(expected[1] or height)}")
-    if color_path is None:
-        sibling = depth_path.with_name(depth_path.name[: -len(DEPTH_SUFFIX)] + COLOR_SUFFIX)
+    is_pair = depth_path.name.lower().endswith(DEPTH_SUFFIX)
+    name = depth_path.name[: -len(DEPTH_SUFFIX)] if is_pair else depth_path.stem
+    if color_path is None and is_pair:
+        sibling = depth_path.with_name(name + COLOR_SUFFIX)
         color_path = sibling if sibling.is_file() else None
     colors = None
     if color_path is not None:
@@ -173,7 +200,6 @@ def read_rgbd(depth_path: str | os.PathLike, *, intrinsics: dict[str, float] | N
     row, column = np.divmod(pixel, width)
     z = depth.reshape(-1)[pixel] / scale
     points = np.c_[(column - intrinsics["cx"]) * z / intrinsics["fx"], (row - intrinsics["cy"]) * z / intrinsics["fy"], z]
-    name = depth_path.name[: -len(DEPTH_SUFFIX)]
     return Cloud(points, colors=None if colors is None else colors[pixel] / 255.0,
                  attrs={"pixel": pixel.astype(np.int32)}, name=safe_name(name), viewpoint=np.zeros(3),
                  meta={"grid": [width, height]})

@@ -225,3 +225,30 @@ def test_the_project_shows_synthesized_points_as_a_red_layer_of_their_own(tmp_pa
     observed, added = load_scan(tmp_path / "box" / "00-box.ply"), load_scan(tmp_path / "box" / "01-box-synthesized.ply")
     assert len(added) == int(merged.attrs["synthesized"].sum()) and len(observed) + len(added) == len(merged)
     assert np.allclose(added.colors, SYNTHESIZED_RGB, atol=1 / 255)
+
+
+def test_depth_pngs_without_camera_json_run_with_intrinsics_and_depth_scale(tmp_path):
+    """A TUM-style depth/ folder: no camera_params.json, so --intrinsics and --depth-scale name the
+    camera; they are recorded in the report, --resume reruns when they change, a bad value exits 2."""
+    import open3d as o3d
+
+    folder = tmp_path / "depth"
+    folder.mkdir()
+    depth = np.full((48, 64), 5000, dtype=np.uint16)  # 1 m at TUM's 5000 units per metre
+    depth[10:30, 20:40] = 4000
+    o3d.io.write_image(str(folder / "0001.png"), o3d.geometry.Image(depth))
+    out = tmp_path / "out"
+    chain = tmp_path / "chain.mlx"
+    chain.write_text(MIXED)
+    assert _run("run", str(chain), str(folder), "-o", str(out)).exit_code == 2  # a PNG alone is a picture
+    args = ["run", str(chain), str(folder), "-o", str(out), "--intrinsics", "52.5,52.5,31.5,23.5", "--depth-scale", "5000"]
+    first = _run(*args)
+    assert first.exit_code == 0, first.output
+    report = json.loads((out / "0001.json").read_text())
+    assert report["camera_options"] == {"fx": 52.5, "fy": 52.5, "cx": 31.5, "cy": 23.5, "depth_scale": 5000.0}
+    assert report["points_in"] == 64 * 48
+    assert "up to date" in _run(*args, "--resume").output
+    changed = _run(*args[:-1], "1000", "--resume")
+    assert changed.exit_code == 0 and "up to date" not in changed.output
+    bad = _run(*args[:-4], "--intrinsics", "52.5,52.5,-1,23.5")
+    assert bad.exit_code == 2 and "four positive numbers" in bad.output

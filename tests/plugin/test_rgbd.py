@@ -88,3 +88,33 @@ def test_a_folder_of_rgbd_frames_is_discovered_by_its_depth_images(tmp_path):
     write_frame(tmp_path, frame_depth(), color=np.zeros((HEIGHT, WIDTH, 3), np.uint8), name="000000")
     (tmp_path / "notes.txt").write_text("")
     assert [p.name for p in discover([tmp_path])] == ["000000-depth.png"]  # not its colour image
+
+
+def test_a_tum_depth_folder_without_camera_json_reads_with_intrinsics_options(tmp_path):
+    """TUM RGB-D keeps depth PNGs (5000 units per metre) in depth/ with no JSON: --intrinsics and
+    --depth-scale say what the file does not; every PNG but a NAME-color.png is then a depth image."""
+    from symfilter.plugin.batch import discover
+
+    folder = tmp_path / "depth"
+    folder.mkdir()
+    name = "1305031102.160407.png"
+    o3d.io.write_image(str(folder / name), o3d.geometry.Image(frame_depth()))
+    o3d.io.write_image(str(folder / "x-color.png"), o3d.geometry.Image(np.zeros((HEIGHT, WIDTH, 3), np.uint8)))
+    with pytest.raises(ScanError, match="only beside a camera_params.json or with --intrinsics"):
+        load_scan(folder / name)
+    assert discover([tmp_path]) == []
+    camera = {"fx": 10.0, "fy": 12.0, "cx": 3.5, "cy": 2.5, "depth_scale": 5000.0}
+    assert [p.name for p in discover([tmp_path], camera)] == [name]
+    cloud = load_scan(folder / name, camera=camera)
+    assert cloud.name == "1305031102.160407" and cloud.colors is None and cloud.meta["grid"] == [WIDTH, HEIGHT]
+    assert np.isclose(cloud.points[:, 2].max(), 1500 / 5000)
+    near = np.flatnonzero(cloud.attrs["pixel"] == 2 * WIDTH + 3)[0]
+    assert np.allclose(cloud.points[near], [-0.5 * 0.15 / 10, -0.5 * 0.15 / 12, 0.15])
+
+
+def test_intrinsics_options_override_the_camera_json(tmp_path):
+    path = write_frame(tmp_path, frame_depth())
+    plain = load_scan(path)
+    moved = load_scan(path, camera={"fx": 10.0, "fy": 12.0, "cx": 0.0, "cy": 2.5})
+    assert np.allclose(moved.points[:, 0] - plain.points[:, 0], 3.5 * plain.points[:, 2] / 10)
+    assert np.allclose(load_scan(path, camera={"depth_scale": 5000.0}).points, plain.points / 5)
