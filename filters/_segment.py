@@ -4,6 +4,8 @@ LCCP connection test (Stein et al., "Object Partitioning using Local Convexity",
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
@@ -178,42 +180,71 @@ def merge_unreliable(labels: np.ndarray, pairs: np.ndarray, sizes_of: np.ndarray
     return labels
 
 
+@dataclass(frozen=True)
+class PatchGraph:
+    """Voxel patches of a cloud and their connections: the (n,) patch of every point, (v, 3) centroids,
+    (v,) point counts, (v, 3) normals, (m, 2) neighbour pairs, (m,) which pairs join one object
+    (:func:`convex_edges`) and (v,) which patches face the camera enough to judge convexity (None
+    without a viewpoint)."""
+
+    voxel_of: np.ndarray
+    centroids: np.ndarray
+    counts: np.ndarray
+    normals: np.ndarray
+    pairs: np.ndarray
+    keep: np.ndarray
+    reliable: np.ndarray | None
+
+
+def patch_graph(points: np.ndarray, *, voxel: float, viewpoint: np.ndarray | None, up: np.ndarray,
+                concavity_deg: float = 10.0, smoothness: float = 0.5, normal_radius: float = 3.0,
+                grazing_deg: float = 80.0, adjacency: float = 1.5, convex_tolerance_deg: float = 6.0) -> PatchGraph:
+    """The :class:`PatchGraph` of the (n, 3) ``points`` (n > 0): voxels of edge ``voxel`` are the patches
+    (LCCP uses supervoxels); neighbours are voxels whose centroids lie within ``adjacency`` voxel edges;
+    normals come from ``normal_radius`` voxel edges; patches seen more obliquely than ``grazing_deg``
+    are unreliable."""
+    voxel_of, centroids, counts = voxel_patches(points, voxel)
+    normals = patch_normals(points, voxel_of, centroids, viewpoint, up, normal_radius * voxel)
+    pairs = cKDTree(centroids).query_pairs(adjacency * voxel, output_type="ndarray")
+    reliable = None
+    if viewpoint is not None:
+        sight = viewpoint - centroids
+        facing = np.einsum("ij,ij->i", normals, sight) / np.linalg.norm(sight, axis=1)
+        reliable = (facing > np.cos(np.radians(grazing_deg))) & (counts >= 5)
+    if len(pairs):
+        keep = convex_edges(centroids, normals, pairs, concavity_deg=concavity_deg, smoothness=smoothness,
+                            voxel=voxel, seed=adjacency * voxel, reliable=reliable,
+                            convex_tolerance_deg=convex_tolerance_deg)
+    else:
+        pairs, keep = np.empty((0, 2), dtype=np.int64), np.empty(0, dtype=bool)
+    return PatchGraph(voxel_of, centroids, counts, normals, pairs, keep, reliable)
+
+
 def convexity_segments(points: np.ndarray, *, voxel: float, viewpoint: np.ndarray | None, up: np.ndarray,
                        concavity_deg: float = 10.0, smoothness: float = 0.5, normal_radius: float = 3.0,
                        grazing_deg: float = 80.0, adjacency: float = 1.5, min_segment_points: int = 0,
                        convex_tolerance_deg: float = 6.0) -> np.ndarray:
     """(n,) segment label per point (``0..k-1``, numbered by first voxel) of the (n, 3) ``points``.
 
-    Voxels of edge ``voxel`` are the patches (LCCP uses supervoxels); neighbours are voxels whose
-    centroids lie within two voxel edges; normals come from ``normal_radius`` voxel edges. Segments
-    are the connected components of the kept connections (:func:`convex_edges`); segments lying mostly
-    on patches seen edge-on join their heaviest reliable neighbour (:func:`merge_unreliable`), then
-    segments of fewer than ``min_segment_points`` points are merged into their largest neighbour.
+    Segments are the connected components of the kept connections of the :func:`patch_graph`;
+    segments lying mostly on patches seen edge-on join their heaviest reliable neighbour
+    (:func:`merge_unreliable`), then segments of fewer than ``min_segment_points`` points are merged
+    into their largest neighbour.
     """
     if len(points) == 0:
         return np.empty(0, dtype=np.int64)
-    voxel_of, centroids, counts = voxel_patches(points, voxel)
-    normals = patch_normals(points, voxel_of, centroids, viewpoint, up, normal_radius * voxel)
-    pairs = cKDTree(centroids).query_pairs(adjacency * voxel, output_type="ndarray")
-    if len(pairs):
-        if viewpoint is not None:
-            sight = viewpoint - centroids
-            facing = np.einsum("ij,ij->i", normals, sight) / np.linalg.norm(sight, axis=1)
-            reliable = (facing > np.cos(np.radians(grazing_deg))) & (counts >= 5)
-        else:
-            reliable = None
-        keep = convex_edges(centroids, normals, pairs, concavity_deg=concavity_deg, smoothness=smoothness,
-                            voxel=voxel, seed=adjacency * voxel, reliable=reliable,
-                            convex_tolerance_deg=convex_tolerance_deg)
-        joined = pairs[keep]
-    else:
-        joined = np.empty((0, 2), dtype=np.int64)
-    graph = coo_matrix((np.ones(len(joined), dtype=np.int8), (joined[:, 0], joined[:, 1])),
-                       shape=(len(centroids), len(centroids)))
-    labels = connected_components(graph, directed=False)[1]
-    if len(pairs) and reliable is not None:
-        labels = merge_unreliable(labels, pairs, counts.astype(float), ~reliable)
-    if min_segment_points > 0 and len(pairs):
-        labels = merge_small(labels, pairs, counts.astype(float), min_segment_points)
+    graph = patch_graph(points, voxel=voxel, viewpoint=viewpoint, up=up, concavity_deg=concavity_deg,
+                        smoothness=smoothness, normal_radius=normal_radius, grazing_deg=grazing_deg,
+                        adjacency=adjacency, convex_tolerance_deg=convex_tolerance_deg)
+    joined = graph.pairs[graph.keep]
+    count = len(graph.centroids)
+    adjacency_matrix = coo_matrix((np.ones(len(joined), dtype=np.int8), (joined[:, 0], joined[:, 1])),
+                                  shape=(count, count))
+    labels = connected_components(adjacency_matrix, directed=False)[1]
+    weights = graph.counts.astype(float)
+    if len(graph.pairs) and graph.reliable is not None:
+        labels = merge_unreliable(labels, graph.pairs, weights, ~graph.reliable)
+    if min_segment_points > 0 and len(graph.pairs):
+        labels = merge_small(labels, graph.pairs, weights, min_segment_points)
     _, labels = np.unique(labels, return_inverse=True)
-    return labels.reshape(-1)[voxel_of]
+    return labels.reshape(-1)[graph.voxel_of]
