@@ -44,10 +44,15 @@ class Additions:
         self.mirror, self.source = self.mirror[:keep], self.source[:keep]
 
 
+#: Points touching the support plane closer than this many spacings apart are one contact (one hull).
+CONTACT_GAP = 4
+
+
 def footprint(points: np.ndarray, plane: np.ndarray, spacing: float, band: float) -> np.ndarray:
     """Points (m, 3) on the support plane every ``spacing`` under the completed object where it can
-    stand: inside its filled outline and inside the convex hull of where it touches the plane (its
-    points within ``band`` of its lowest). A can's base is a disc, a ball's a dot, a box's its bottom face."""
+    stand: inside its filled outline and inside the convex hull of each contact with the plane (its
+    points within ``band`` of its lowest, grouped where less than ``CONTACT_GAP`` spacings apart). A
+    can's base is a disc, a ball's a dot, a box's its bottom face, a lying hammer's two strips."""
     normal, offset = plane[:3], plane[3]
     first, second = perpendicular_basis(normal)
     flat = np.c_[points @ first, points @ second]
@@ -60,10 +65,19 @@ def footprint(points: np.ndarray, plane: np.ndarray, spacing: float, band: float
     uv = low + (np.c_[i, j] + 0.5) * spacing
     heights = points @ normal + offset
     touching = flat[heights <= max(heights.min(), 0.0) + band]  # separate keeps a plane-thick gap
-    try:  # a hull needs three points off one line; fewer touch nothing worth filling
-        inside = Delaunay(touching).find_simplex(uv, tol=0.5 * spacing / max(np.ptp(touching), spacing)) >= 0
-    except (QhullError, ValueError, IndexError):
-        inside = np.zeros(len(uv), dtype=bool)
+    # one hull per contact: a hammer lying on its side touches along its handle and under its head,
+    # and one hull over both laid a floor between them (tuning half: +0.21 summed F@1 %, 6 better, 2 worse)
+    contact = np.floor((touching - low) / spacing).astype(np.int64)
+    contact_grid = np.zeros(grid.shape, dtype=bool)
+    contact_grid[contact[:, 0], contact[:, 1]] = True
+    parts, count = ndimage.label(ndimage.binary_dilation(contact_grid, iterations=CONTACT_GAP))
+    owner = parts[contact[:, 0], contact[:, 1]]
+    inside = np.zeros(len(uv), dtype=bool)
+    for group in (touching[owner == k] for k in range(1, count + 1)):
+        try:  # a hull needs three points off one line; fewer touch nothing worth filling
+            inside |= Delaunay(group).find_simplex(uv, tol=0.5 * spacing / max(np.ptp(group), spacing)) >= 0
+        except (QhullError, ValueError, IndexError):
+            pass
     uv = uv[inside]
     return uv[:, :1] * first + uv[:, 1:] * second - offset * normal
 

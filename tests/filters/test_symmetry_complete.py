@@ -367,6 +367,24 @@ def test_footprint_covers_only_where_the_object_touches():
     assert len(footprint(box + [0, 0, 0.05], plane, spacing, 2 * spacing)) > 0  # a gap left by separate
 
 
+def test_a_lying_hammer_gets_a_footprint_under_each_contact_not_between_them():
+    """A handle (a 0.2 m cylinder lying along x) and a head block at its end touch the table apart:
+    one hull over both contacts would floor the space under the raised neck between them."""
+    from symfilter.filters._output import footprint
+
+    spacing, plane = 0.002, np.array([0.0, 0.0, 1.0, 0.0])
+    rng = np.random.default_rng(2)
+    angle, along = rng.uniform(0, 2 * np.pi, 30000), rng.uniform(0.0, 0.2, 30000)
+    handle = np.c_[along, 0.012 * np.cos(angle), 0.012 + 0.012 * np.sin(angle)]
+    head = sample_surface(*box_mesh((0.03, 0.1, 0.03)), 20000, seed=3) + [0.26, -0.05, 0.0]
+    neck = np.c_[rng.uniform(0.2, 0.26, 3000), rng.uniform(-0.01, 0.01, 3000), rng.uniform(0.02, 0.03, 3000)]
+    under = footprint(np.vstack([handle, head, neck]), plane, spacing, 2 * spacing)
+    between = (under[:, 0] > 0.2 + 3 * spacing) & (under[:, 0] < 0.26 - 3 * spacing)
+    assert not between.any()  # one hull over both contacts put 240 points there (measured)
+    assert np.sum(under[:, 0] >= 0.26 - spacing) > 0.8 * (0.03 / spacing) * (0.1 / spacing)  # the head's base
+    assert np.all(np.abs(under[under[:, 0] < 0.2, 1]) < 0.009)  # the handle: points within 4 mm of the table
+
+
 def test_deterministic():
     v, f = box_mesh()
     scan = scan_mesh(v, f, distance=0.9, azimuth_deg=30, elevation_deg=35, noise="kinect", seed=5)
