@@ -45,10 +45,17 @@ def _parse_intrinsics(ctx, param, value):
         numbers = [float(part) for part in parts]
     except ValueError:
         numbers = []
-    if len(numbers) != len(INTRINSICS) or not all(math.isfinite(x) and x > 0 for x in numbers):
-        raise click.BadParameter(f"{value!r}: give four positive numbers FX,FY,CX,CY in pixels, "
+    if (len(numbers) != len(INTRINSICS) or not all(math.isfinite(x) for x in numbers)
+            or not min(numbers[:2]) > 0):
+        raise click.BadParameter(f"{value!r}: give four numbers FX,FY,CX,CY in pixels (focal lengths positive), "
                                  "e.g. 525,525,319.5,239.5")
     return dict(zip(INTRINSICS, numbers))
+
+
+def _positive_finite(ctx, param, value):
+    if value is not None and not (math.isfinite(value) and value > 0):
+        raise click.BadParameter(f"{value!r}: give a positive number, e.g. 1000 (millimetres) or 5000 (TUM)")
+    return value
 
 
 @main.command(epilog="Exit status: 0 all scans ok (or up to date), 1 some scans failed (the others are "
@@ -77,7 +84,7 @@ def _parse_intrinsics(ctx, param, value):
 @click.option("--intrinsics", metavar="FX,FY,CX,CY", callback=_parse_intrinsics,
               help="Pinhole intrinsics of depth images, in pixels, over any camera_params.json; with them every "
                    "PNG but NAME-color.png is a 16-bit depth image (a TUM depth/ folder).")
-@click.option("--depth-scale", type=click.FloatRange(min=0, min_open=True), metavar="UNITS",
+@click.option("--depth-scale", type=float, callback=_positive_finite, metavar="UNITS",
               help="Depth image units per metre, over camera_params.json: 1000 for millimetres (RealSense, "
                    "Kinect; the default), 5000 for TUM.")
 def run(chain_file, inputs, out_dir, jobs, dask_address, timeout, resume, reproducible, max_file_mb, max_points,

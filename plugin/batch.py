@@ -35,8 +35,8 @@ import numpy as np
 
 from symfilter.plugin.cloud import Cloud, Document
 from symfilter.plugin.engine import Engine, result_cloud  # noqa: F401  (result_cloud: importable from here)
-from symfilter.plugin.io import (DEFAULT_MAX_FILE_MB, DEFAULT_MAX_POINTS, ScanError, is_scan_file, load_scan,
-                                 ply_bytes, safe_name)
+from symfilter.plugin.io import (DEFAULT_MAX_FILE_MB, DEFAULT_MAX_POINTS, DEPTH_SUFFIX, ScanError, is_depth_frame,
+                                 is_depth_png, is_scan_file, load_scan, ply_bytes, safe_name)
 from symfilter.plugin.mlx import Chain, parse_mlx
 from symfilter.plugin.script import FilterError
 
@@ -66,11 +66,12 @@ class BatchInterrupted(Exception):
 
 def discover(inputs: Iterable[str | os.PathLike], camera: dict[str, float] | None = None) -> list[Path]:
     """Files among ``inputs`` (folders recursed: known extensions and RGB-D depth images; with
-    intrinsics in ``camera``, every PNG but ``NAME-color.png``), sorted, without repeats."""
+    intrinsics in ``camera``, every 16-bit greyscale PNG but ``NAME-color.png``), sorted, without repeats."""
     found: list[Path] = []
     for item in map(Path, inputs):
         if item.is_dir():
             found += sorted(p for p in item.rglob("*") if p.is_file() and is_scan_file(p, camera)
+                            and not _colour_png(p)
                             and not any(part.startswith(".") for part in p.relative_to(item).parts))
         else:
             found.append(item)
@@ -81,6 +82,13 @@ def discover(inputs: Iterable[str | os.PathLike], camera: dict[str, float] | Non
             seen.add(key)
             unique.append(path)
     return unique
+
+
+def _colour_png(path: Path) -> bool:
+    """A PNG found by ``--intrinsics`` that is no depth image (not 16-bit greyscale: a TUM dataset's
+    rgb/ beside its depth/); a ``NAME-depth.png`` is always tried, so a bad one fails loudly."""
+    name = path.name.lower()
+    return name.endswith(".png") and not name.endswith(DEPTH_SUFFIX) and not is_depth_png(path)
 
 
 def output_names(stem: str) -> tuple[str, ...]:
@@ -228,7 +236,7 @@ def build_outputs(path: Path, stem: str, chain: Chain, *, chain_hash: str | None
             "filters": entries, "seconds": round(time.perf_counter() - start, 4),
             "peak_memory_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1),
         }
-        if camera:
+        if _camera_of(path, camera):
             report["camera_options"] = camera
         if caught:
             report["warnings"] = sorted({f"{w.category.__name__}: {w.message}" for w in caught})
@@ -341,6 +349,11 @@ def _without_timings(value: Any) -> Any:
     return value
 
 
+def _camera_of(path: Path, camera: dict[str, float] | None) -> dict[str, float] | None:
+    """The camera options that shape ``path``'s cloud: ``camera`` for a depth image, None otherwise."""
+    return camera if camera and is_depth_frame(path, camera) else None
+
+
 def completed_outcome(path: Path, stem: str, out_dir: Path, chain_hash: str,
                       camera: dict[str, float] | None = None) -> ScanOutcome | None:
     """The outcome of an earlier run if its complete output set matches this input, chain and camera options."""
@@ -353,7 +366,7 @@ def completed_outcome(path: Path, stem: str, out_dir: Path, chain_hash: str,
         report = json.loads(report_path.read_text())
         if report.get("chain_sha256") != chain_hash or report.get("input_sha256") != file_sha256(path):
             return None
-        if (report.get("camera_options") or None) != (camera or None):
+        if (report.get("camera_options") or None) != _camera_of(path, camera):
             return None
         listed = [mesh.get("filename", "") for mesh in SafeET.fromstring(mlp.read_bytes()).iter("MLMesh")]
         if not listed or not all((out_dir / name).is_file() for name in listed):

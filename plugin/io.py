@@ -73,6 +73,8 @@ def load_scan(path: str | os.PathLike, *, max_file_mb: float = DEFAULT_MAX_FILE_
         raise ScanError(f"not a regular file ({file_kind(mode)})")
     if is_depth_frame(path, camera):
         suffix = DEPTH_SUFFIX
+    elif path.name.lower().endswith(COLOR_SUFFIX):
+        raise ScanError(f"a colour image: it is read with its {path.name[:-len(COLOR_SUFFIX)]}{DEPTH_SUFFIX}")
     elif suffix == ".png":
         raise ScanError("a PNG is read as a depth image only beside a camera_params.json or with "
                         "--intrinsics FX,FY,CX,CY")
@@ -122,18 +124,31 @@ def is_depth_frame(path: Path, camera: dict[str, float] | None = None) -> bool:
     return name.endswith(DEPTH_SUFFIX) and (Path(path).parent / CAMERA_PARAMS).is_file()
 
 
+def is_depth_png(path: str | os.PathLike) -> bool:
+    """Whether a PNG's header says 16-bit greyscale, as depth images are (a TUM dataset's rgb/ beside
+    its depth/ is 8-bit colour): bit depth and colour type of the IHDR chunk, bytes 24 and 25."""
+    try:
+        with open(path, "rb") as file:
+            head = file.read(26)
+    except OSError:
+        return False
+    return len(head) == 26 and head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR" and head[24:26] == b"\x10\x00"
+
+
 def frame_intrinsics(depth_path: Path, camera: dict[str, float] | None = None) -> dict[str, float]:
     """The intrinsics of a depth image: ``camera_params.json`` beside it, ``camera``'s values over them."""
     given = {k: float(v) for k, v in (camera or {}).items() if k in INTRINSICS}
     json_path = Path(depth_path).parent / CAMERA_PARAMS
-    if len(given) == len(INTRINSICS) and not json_path.is_file():
+    complete = len(given) == len(INTRINSICS)
+    if complete and not json_path.is_file():
         return given
-    return {**read_intrinsics(json_path), **given}
+    return {**read_intrinsics(json_path, require=not complete), **given}
 
 
-def read_intrinsics(path: str | os.PathLike) -> dict[str, float]:
+def read_intrinsics(path: str | os.PathLike, require: bool = True) -> dict[str, float]:
     """``fx fy cx cy`` (pixels), ``width height`` (or None) and ``depth_scale`` (depth units per metre)
-    from a camera JSON: ``fx fy cx cy`` or RealSense-style ``x_offset y_offset``, ``img_width img_height``."""
+    from a camera JSON: ``fx fy cx cy`` or RealSense-style ``x_offset y_offset``, ``img_width img_height``;
+    without ``require``, a JSON lacking ``fx fy cx cy`` is no error (the command line gave them)."""
     try:
         data = json.loads(Path(path).read_text())
     except (OSError, ValueError) as error:
@@ -151,8 +166,8 @@ def read_intrinsics(path: str | os.PathLike) -> dict[str, float]:
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
             raise ScanError(f"{CAMERA_PARAMS} {key} must be a positive number: {value!r}")
         found[key] = float(value)
-    missing = [k for k in ("fx", "fy", "cx", "cy") if k not in found]
-    if missing:
+    missing = [k for k in INTRINSICS if k not in found]
+    if missing and require:
         raise ScanError(f"{CAMERA_PARAMS} lacks {' '.join(missing)}")
     found.setdefault("depth_scale", DEFAULT_DEPTH_SCALE)
     return found

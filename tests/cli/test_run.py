@@ -250,5 +250,37 @@ def test_depth_pngs_without_camera_json_run_with_intrinsics_and_depth_scale(tmp_
     assert "up to date" in _run(*args, "--resume").output
     changed = _run(*args[:-1], "1000", "--resume")
     assert changed.exit_code == 0 and "up to date" not in changed.output
-    bad = _run(*args[:-4], "--intrinsics", "52.5,52.5,-1,23.5")
-    assert bad.exit_code == 2 and "four positive numbers" in bad.output
+    bad = _run(*args[:-4], "--intrinsics", "-52.5,52.5,31.5,23.5")
+    assert bad.exit_code == 2 and "four numbers" in bad.output
+    for scale in ("inf", "nan", "0"):
+        refused = _run(*args[:-1], scale)
+        assert refused.exit_code == 2 and "positive number" in refused.output
+
+
+def test_intrinsics_take_a_tum_root_with_its_colour_folder_and_a_ply_beside(tmp_path):
+    """--intrinsics on a TUM dataset's root: depth/ holds 16-bit PNGs, rgb/ 8-bit colour ones, which are
+    no scans; a PLY beside them runs as always, without camera_options in its report."""
+    import open3d as o3d
+
+    root = tmp_path / "tum"
+    (root / "depth").mkdir(parents=True)
+    (root / "rgb").mkdir()
+    depth = np.full((48, 64), 5000, dtype=np.uint16)
+    depth[10:30, 20:40] = 4000
+    o3d.io.write_image(str(root / "depth" / "0001.png"), o3d.geometry.Image(depth))
+    o3d.io.write_image(str(root / "rgb" / "0001.png"), o3d.geometry.Image(np.zeros((48, 64, 3), np.uint8)))
+    save_ply(Cloud(_sphere_points(3000, 1), viewpoint=[0, 0, 5]), root / "ball.ply")
+    (root / "camera_params.json").write_text("{}")  # a stray, empty camera file: the options say it all
+    chain = tmp_path / "chain.mlx"
+    chain.write_text(MIXED)
+    out = tmp_path / "out"
+    result = _run("run", str(chain), str(root), "-o", str(out), "--intrinsics", "52.5,52.5,31.5,23.5",
+                  "--reproducible")
+    assert result.exit_code == 0, result.output
+    assert sorted(p.name for p in out.glob("*.json")) == ["0001.json", "ball.json"]
+    assert "camera_options" in json.loads((out / "0001.json").read_text())
+    assert "camera_options" not in json.loads((out / "ball.json").read_text())
+    again = _run("run", str(chain), str(root), "-o", str(out), "--intrinsics", "52.5,52.5,31.5,23.5",
+                 "--depth-scale", "1000", "--resume")
+    # the PLY does not depend on the depth scale; the depth image does
+    assert "ball.ply: skipped, outputs up to date" in again.output and "0001.png: ok" in again.output

@@ -112,6 +112,12 @@ def test_a_tum_depth_folder_without_camera_json_reads_with_intrinsics_options(tm
     assert np.allclose(cloud.points[near], [-0.5 * 0.15 / 10, -0.5 * 0.15 / 12, 0.15])
 
 
+def test_a_colour_image_alone_says_what_it_is(tmp_path):
+    write_frame(tmp_path, frame_depth(), np.zeros((HEIGHT, WIDTH, 3), np.uint8))
+    with pytest.raises(ScanError, match="a colour image: it is read with its 000007-depth.png"):
+        load_scan(tmp_path / "000007-color.png", camera={"fx": 1.0, "fy": 1.0, "cx": 0.0, "cy": 0.0})
+
+
 def test_intrinsics_options_override_the_camera_json(tmp_path):
     path = write_frame(tmp_path, frame_depth())
     plain = load_scan(path)
