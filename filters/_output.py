@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 from scipy import ndimage
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import Delaunay, QhullError, cKDTree
 
 from symfilter.filters._surface import perpendicular_basis
@@ -45,7 +47,7 @@ class Additions:
 
 
 #: Points touching the support plane closer than this many spacings apart are one contact (one hull).
-CONTACT_GAP = 4
+CONTACT_GAP = 8
 
 
 def footprint(points: np.ndarray, plane: np.ndarray, spacing: float, band: float) -> np.ndarray:
@@ -66,16 +68,17 @@ def footprint(points: np.ndarray, plane: np.ndarray, spacing: float, band: float
     heights = points @ normal + offset
     touching = flat[heights <= max(heights.min(), 0.0) + band]  # separate keeps a plane-thick gap
     # one hull per contact: a hammer lying on its side touches along its handle and under its head,
-    # and one hull over both laid a floor between them (tuning half: +0.21 summed F@1 %, 6 better, 2 worse)
-    contact = np.floor((touching - low) / spacing).astype(np.int64)
-    contact_grid = np.zeros(grid.shape, dtype=bool)
-    contact_grid[contact[:, 0], contact[:, 1]] = True
-    parts, count = ndimage.label(ndimage.binary_dilation(contact_grid, iterations=CONTACT_GAP))
-    owner = parts[contact[:, 0], contact[:, 1]]
+    # and one hull over both laid a floor between them
+    links = cKDTree(touching).query_pairs(CONTACT_GAP * spacing, output_type="ndarray")
+    count, owner = connected_components(coo_matrix((np.ones(len(links)), (links[:, 0], links[:, 1])),
+                                                   shape=(len(touching), len(touching))), directed=False)
     inside = np.zeros(len(uv), dtype=bool)
-    for group in (touching[owner == k] for k in range(1, count + 1)):
+    for group in (touching[owner == k] for k in range(count)):
+        if len(group) < 3:
+            continue
         try:  # a hull needs three points off one line; fewer touch nothing worth filling
-            inside |= Delaunay(group).find_simplex(uv, tol=0.5 * spacing / max(np.ptp(group), spacing)) >= 0
+            extent = max(float(np.ptp(group, axis=0).max()), spacing)
+            inside |= Delaunay(group).find_simplex(uv, tol=0.5 * spacing / extent) >= 0
         except (QhullError, ValueError, IndexError):
             pass
     uv = uv[inside]
