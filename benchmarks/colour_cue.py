@@ -80,6 +80,8 @@ def run(data: Path = SHARED_SCANS) -> list[dict]:
             same, across = scene_differences(load_scan(data / scene.relative_path))
             within.append(same)
             between.append(across)
+        if not within:
+            continue
         within, between = np.concatenate(within), np.concatenate(between)
         rows.append({"half": half, "within": len(within), "between": len(between),
                      **{f"within>{t:g}": float((within > t).mean()) for t in THRESHOLDS},
