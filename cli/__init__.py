@@ -83,7 +83,8 @@ def _positive_finite(ctx, param, value):
               help="Refuse scans with more points than this.")
 @click.option("--intrinsics", metavar="FX,FY,CX,CY", callback=_parse_intrinsics,
               help="Pinhole intrinsics of depth images, in pixels, over any camera_params.json; with them every "
-                   "PNG but NAME-color.png is a 16-bit depth image (a TUM depth/ folder).")
+                   "16-bit greyscale PNG but NAME-color.png is a depth image (a TUM depth/ folder; 8-bit PNGs "
+                   "found in folders are passed over).")
 @click.option("--depth-scale", type=float, callback=_positive_finite, metavar="UNITS",
               help="Depth image units per metre, over camera_params.json: 1000 for millimetres (RealSense, "
                    "Kinect; the default), 5000 for TUM.")
