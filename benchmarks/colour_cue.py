@@ -20,10 +20,8 @@ from typing import Sequence
 
 import numpy as np
 
-from benchmarks.separation import SHARED_SCANS, scenes, true_objects
+from benchmarks.separation import SHARED_SCANS, TABLETOP, scenes, true_objects
 
-#: separate's settings in samples/chains/tabletop.mlx
-TABLETOP = dict(split="convexity", min_cluster_size=220, concavity_deg=10.0, patch_spacings=6.0)
 THRESHOLDS = (10.0, 20.0, 30.0, 40.0)
 
 
@@ -40,6 +38,10 @@ def scene_differences(cloud) -> tuple[np.ndarray, np.ndarray]:
     """ΔE*ab (k,) of the kept connections within one true object and (j,) of those between two."""
     from symfilter.filters import separate
     from symfilter.filters._segment import median_spacing, patch_graph
+    from symfilter.plugin import registry
+
+    settings = {name: TABLETOP.get(name, registry.get("separate").param(name).default)
+                for name in ("patch_spacings", "concavity_deg")}
 
     cloud = cloud.with_attrs(point_id=np.arange(len(cloud), dtype=np.int64))
     layers = separate(cloud, **TABLETOP)
@@ -49,8 +51,8 @@ def scene_differences(cloud) -> tuple[np.ndarray, np.ndarray]:
     ids = np.concatenate([layer.attrs["point_id"] for layer in objects])
     points = cloud.points[ids]
     plane = np.asarray(objects[0].meta["support_plane"])
-    graph = patch_graph(points, voxel=TABLETOP["patch_spacings"] * median_spacing(points), viewpoint=cloud.viewpoint,
-                        up=plane[:3], concavity_deg=TABLETOP["concavity_deg"])
+    graph = patch_graph(points, voxel=settings["patch_spacings"] * median_spacing(points), viewpoint=cloud.viewpoint,
+                        up=plane[:3], concavity_deg=settings["concavity_deg"])
     truth = true_objects(cloud.attrs["label"])[ids]
     patches = len(graph.centroids)
     # majority true label per patch: count (patch, label) pairs, keep each patch's most frequent

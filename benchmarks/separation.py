@@ -144,7 +144,9 @@ LCCP_SETTINGS = {
                            smoothness=0.1, k_factor=0, min_segment=20, sanity=1, plane_distance=0.01),
 }
 LCCP_SOURCE = HERE / "lccp" / "lccp_driver.cpp"
-LCCP_MIN_POINTS = 220
+#: separate's settings in samples/chains/tabletop.mlx (the other parameters at their defaults)
+TABLETOP = dict(split="convexity", min_cluster_size=220)
+LCCP_MIN_POINTS = TABLETOP["min_cluster_size"]
 
 
 def lccp_driver(out: Path = HERE / "out" / "lccp_driver") -> Path:
@@ -202,9 +204,9 @@ def lccp_with(name: str, driver: Path | None = None) -> Callable:
 METHODS: dict[str, tuple[str, Callable[[], Callable]]] = {
     "baseline": ("separate, plane + Euclidean clusters (defaults = scene-kinect.mlx)", lambda: separate_with()),
     "convexity": ("separate split=convexity, min_cluster_size=220 (tabletop.mlx)",
-                  lambda: separate_with(split="convexity", min_cluster_size=220)),
+                  lambda: separate_with(**TABLETOP)),
     "whole": ("the same with join_revolved=True (tabletop-complete.mlx: whole objects for completion)",
-              lambda: separate_with(split="convexity", min_cluster_size=220, join_revolved=True)),
+              lambda: separate_with(**TABLETOP, join_revolved=True)),
     "lccp-pcl": ("reference: PCL 1.13's LCCP, the example's defaults (C++ driver benchmarks/lccp/; needs libpcl-dev); "
                  f"segments under {LCCP_MIN_POINTS} points dropped, as for tabletop.mlx",
                  lambda: lccp_with("lccp-pcl")),
