@@ -50,12 +50,18 @@ def voxel_patches(points: np.ndarray, size: float, phase: float = 0.0) -> tuple[
     return voxel, centroids, counts
 
 
+#: A patch whose points spread across their line by less than this share of its edge is a line: a
+#: sliver the grid cuts off a face (one scanner row) fixes no normal (a full face patch spreads 0.29).
+LINE_SPREAD = 0.06
+
+
 def patch_normals(points: np.ndarray, voxel_of: np.ndarray, centroids: np.ndarray, viewpoint: np.ndarray | None,
-                  up: np.ndarray, radius: float, min_points: int = 5) -> np.ndarray:
+                  up: np.ndarray, radius: float, min_points: int = 5, min_spread: float = 0.0) -> np.ndarray:
     """(v, 3) unit normals of the voxel patches: the least principal axis of each patch's own points
     (the (n, 3) ``points``, grouped by ``voxel_of`` (n,)), so that a normal never blends the two sides
     of a crease; patches of fewer than ``min_points`` points take the normal of their centroid's
-    neighbourhood within ``radius``. Normals point to the camera, or along ``up`` when it is unknown."""
+    neighbourhood within ``radius``, and so do patches whose points lie along a line (spread across it
+    by less than ``min_spread``, a length). Normals point to the camera, or along ``up`` when it is unknown."""
     import open3d as o3d
 
     count = len(centroids)
@@ -65,8 +71,10 @@ def patch_normals(points: np.ndarray, voxel_of: np.ndarray, centroids: np.ndarra
     for i in range(3):
         for j in range(i, 3):
             covariance[:, i, j] = covariance[:, j, i] = np.bincount(voxel_of, local[:, i] * local[:, j], count)
-    normals = np.linalg.eigh(covariance / np.maximum(sizes, 1)[:, None, None])[1][:, :, 0]
-    sparse = sizes < min_points
+    spread, axes = np.linalg.eigh(covariance / np.maximum(sizes, 1)[:, None, None])
+    normals = axes[:, :, 0]
+    # points along one line (a sliver a voxel cuts off a face: one scanner row) fix no normal
+    sparse = (sizes < min_points) | (np.sqrt(np.maximum(spread[:, 1], 0.0)) < min_spread)
     if sparse.any():
         cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(centroids))
         cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=radius, max_nn=30))
@@ -204,7 +212,8 @@ def patch_graph(points: np.ndarray, *, voxel: float, viewpoint: np.ndarray | Non
     normals come from ``normal_radius`` voxel edges; patches seen more obliquely than ``grazing_deg``
     are unreliable."""
     voxel_of, centroids, counts = voxel_patches(points, voxel)
-    normals = patch_normals(points, voxel_of, centroids, viewpoint, up, normal_radius * voxel)
+    normals = patch_normals(points, voxel_of, centroids, viewpoint, up, normal_radius * voxel,
+                            min_spread=LINE_SPREAD * voxel)
     pairs = cKDTree(centroids).query_pairs(adjacency * voxel, output_type="ndarray")
     reliable = None
     if viewpoint is not None:

@@ -4,7 +4,7 @@
 import numpy as np
 
 from symfilter.filters import separate
-from symfilter.filters._segment import convex_edges, merge_small, merge_unreliable
+from symfilter.filters._segment import convex_edges, merge_small, merge_unreliable, patch_normals
 from symfilter.plugin import Cloud
 from synthetic import visible_faces
 
@@ -266,8 +266,10 @@ def test_segments_seen_edge_on_join_their_heaviest_reliable_neighbour():
 
 def test_a_box_side_seen_edge_on_stays_with_the_box(shared_data, tmp_path):
     """The benchmark's sample box on its table, view 3: its grazing side faces came apart in four pieces
-    beside 21310 points (1883, 747, 308 and 243); the three seen mostly edge-on go back, except the strip
-    that joined the 308-point piece (reliable: it keeps its strip and stays apart)."""
+    beside 21310 points (1883, 747, 308 and 243); the three seen mostly edge-on go back. A 1070-point
+    strip of its top stayed apart: a row of slivers the grid cut off the top face (five points on one
+    scanner row each) got arbitrary normals, 160 degrees off the face's; they now take their
+    neighbourhood's, and the box is one object."""
     from benchmarks.cases import find_objects, make_cases, prepare_case
 
     objects, _ = find_objects(["box"], shared=shared_data / "meshes", note=lambda _: None)
@@ -276,4 +278,19 @@ def test_a_box_side_seen_edge_on_stays_with_the_box(shared_data, tmp_path):
         points, labels = data["points"], data["labels"]
     layers = separate(Cloud(points, viewpoint=np.zeros(3)), split="convexity", min_cluster_size=220)
     objects = [layer for layer in layers if layer.role == "object"]
-    assert [len(o) for o in objects] == [23421, 1070] and sum(map(len, objects)) >= 0.99 * (labels >= 0).sum()
+    assert [len(o) for o in objects] == [24491] and sum(map(len, objects)) >= 0.99 * (labels >= 0).sum()
+
+
+def test_a_patch_of_points_on_one_line_takes_its_neighbourhoods_normal():
+    # a flat face (z = 1) in 16 patches, and a sliver patch: five points along one scanner row, whose
+    # least principal axis is whatever the noise makes it (here y, 90 degrees off the face's normal)
+    grid = np.stack(np.meshgrid(np.arange(20) * 0.01, np.arange(20) * 0.01), axis=-1).reshape(-1, 2)
+    row = np.c_[0.2 + 0.01 * np.arange(5), 0.1 + 1e-7 * (np.arange(5) % 2), 1.0 + 1e-4 * (np.arange(5) % 2)]
+    points = np.r_[np.c_[grid, np.ones(len(grid))], row]
+    voxel_of = np.r_[(grid[:, 0] // 0.05) * 4 + grid[:, 1] // 0.05, np.full(5, 16)].astype(np.int64)
+    centroids = np.stack([np.bincount(voxel_of, points[:, k]) for k in range(3)], axis=1) / np.bincount(voxel_of)[:, None]
+    args = (points, voxel_of, centroids, np.array([0.1, 0.1, 0.0]), np.array([0.0, 0.0, -1.0]), 0.15)
+    assert abs(patch_normals(*args)[16, 2]) < 0.1  # its own points: a normal along the face
+    normals = patch_normals(*args, min_spread=0.003)
+    assert np.allclose(np.abs(normals[:, 2]), 1.0, atol=1e-3)
+    assert abs(patch_normals(*args, min_spread=0.00001)[16, 2]) < 0.1  # spread across the row 1e-4 > limit
