@@ -29,7 +29,7 @@ def test_joins_within_a_box_have_its_colour_and_joins_across_two_boxes_differ():
     within, between = colour_cue.scene_differences(cloud)
     assert len(within) > 100 and np.median(within) < 1e-9 and (within > 20).mean() < 0.02  # mixed patches at the boxes' feet
     # patches at the contact hold points of both boxes: joins between them cross objects, and here,
-    # where the boxes' colours differ, every one of them shows it (mOSD's show a median of 9.9)
+    # where the boxes' colours differ, every one of them shows it (mOSD's show a median of 9.6 on the tuning half)
     assert len(between) > 0 and between.min() > 40
     table = colour_cue.markdown([{"half": "tuning", "within": len(within), "between": 0, "median within": 0.0,
                                   "median between": 0.0, **{f"{k}>{t:g}": 0.0 for k in ("within", "between")
