@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 from typing import Sequence
 
-from .cases import HERE, object_names
+from .cases import CONDITIONS, DEFAULT_CONDITIONS, HERE, object_names
 from .methods import chain_method
 from .page import write_worst_page
 from .report import write_outputs
@@ -31,6 +31,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--table-twins", dest="twins", action="store_true",
                    help="also scan every table view from the same pose without its table (the object-only form "
                         "of the same view), and compare the two forms pair by pair")
+    p.add_argument("--conditions", nargs="+", choices=tuple(CONDITIONS), default=list(DEFAULT_CONDITIONS),
+                   help="scan conditions (default: clean noisy); correlated: the Kinect noise, most of it smooth "
+                        "over a few pixels, as real frames show it")
     p.add_argument("--jobs", type=int, default=2, help="worker processes per method (0: in this process)")
     p.add_argument("--out", type=Path, default=HERE / "out", help="output folder (default benchmarks/out)")
     p.add_argument("--no-page", dest="page", action="store_false",
@@ -55,8 +58,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         p.error(str(error))
     half = args.half or ("tuning" if args.quick else "both")
     config = Config(objects=args.objects, half=half, quick=args.quick, methods=args.methods, chains=chains,
-                    jobs=args.jobs, out=args.out, twins=args.twins)
-    full = not args.quick and half == "both" and args.objects is None and args.methods is None and not args.twins
+                    jobs=args.jobs, out=args.out, twins=args.twins,
+                    conditions=tuple(args.conditions))
+    full = (not args.quick and half == "both" and args.objects is None and args.methods is None and not args.twins
+            and tuple(args.conditions) == DEFAULT_CONDITIONS)
     publish = full if args.publish is None else args.publish
     command = " ".join(["python -m benchmarks", *argv])
     start = time.perf_counter()

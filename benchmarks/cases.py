@@ -31,7 +31,10 @@ AZIMUTH_DEG = (0.0, 360.0)
 ELEVATION_DEG = (15.0, 60.0)
 DISTANCE_M = (0.6, 1.2)
 TABLE_VIEWS = (1, 3)
-CONDITIONS = {"clean": dict(noise="none"), "noisy": dict(noise="kinect")}
+CONDITIONS = {"clean": dict(noise="none"), "noisy": dict(noise="kinect"), "correlated": dict(noise="kinect-correlated")}
+#: What a run scans unless told (``--conditions``): ``correlated`` is the same Kinect sigma, part of it
+#: smooth over the image as on real frames (measured on mOSD, see measure.scanner.CORRELATION_PX)
+DEFAULT_CONDITIONS = ("clean", "noisy")
 HALVES = ("reporting", "tuning")
 CLASSES = ("box", "round", "other", "control")
 
@@ -157,7 +160,7 @@ def views_of(name: str) -> np.ndarray:
 
 
 def make_cases(objects: Sequence[Obj], views: Sequence[int] = tuple(range(VIEWS)),
-               conditions: Sequence[str] = tuple(CONDITIONS), twins: bool = False) -> list[Case]:
+               conditions: Sequence[str] = DEFAULT_CONDITIONS, twins: bool = False) -> list[Case]:
     """Every (object, view, condition), in that order. With ``twins``, every table view is scanned a
     second time from the same pose without its table (id ``OBJECT__vN-float__CONDITION``, the same seed:
     the same noise draw and ground-truth samples): the object-only form of the very same view, for a

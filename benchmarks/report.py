@@ -22,6 +22,8 @@ from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
+from symfilter.measure.scanner import CORRELATION_PX, WHITE_SHARE
+
 from .cases import (AZIMUTH_DEG, CAMERA, CLASSES, DISTANCE_M, ELEVATION_DEG, GT_POINTS, HERE, RESCALED,
                     RESCALED_DIAGONAL, REPO, SPLIT, TABLE_VIEWS, Y_UP)
 from .methods import (BOHG_ANGLE_STEP_DEG, BOHG_CELL_PX, BOHG_OFFSET_STEP, BOHG_SAMPLES, BOHG_TOLERANCE,
@@ -30,7 +32,7 @@ from .runner import ROW_KEYS, TAU, Result
 
 HALF_TITLES = {"reporting": "reporting half — the numbers we claim",
                "tuning": "tuning half — used to choose parameters; not a claim"}
-CONDITION_NAMES = ("clean", "noisy")
+CONDITION_NAMES = ("clean", "noisy", "correlated")
 STAGE_BAND = (3000, 8000)
 DIGITS = {"chamfer_l1_rel": 4, "seconds": 3, "ratio": 2, "peak_mb": 0}
 METRICS = (("fscore", "F@1%"), ("chamfer_l1_rel", "CD-L1"), ("precision", "P@1%"), ("unseen_recall", "unseen R@1%"))
@@ -99,7 +101,7 @@ def summary(result: Result, info: dict[str, str], command: str) -> dict[str, Any
         for method in _methods(result):
             mine = select(rows, method=method.name)
             by_condition = {}
-            for condition in (*CONDITION_NAMES, "all"):
+            for condition in (*_conditions(rows), "all"):
                 sel = mine if condition == "all" else select(mine, condition=condition)
                 by_condition[condition] = {cls: group_stats(sel if cls == "all" else select(sel, class_=cls))
                                            for cls in (*CLASSES, "all")}
@@ -145,6 +147,12 @@ def _table(header: Sequence[str], body: Iterable[Sequence[Any]]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     lines += ["| " + " | ".join(c if isinstance(c, str) else _fmt(c) for c in row) + " |" for row in body]
     return "\n".join(lines)
+
+
+def _conditions(rows: Sequence[dict]) -> list[str]:
+    """The conditions that ``rows`` hold, in CONDITION_NAMES order."""
+    present = {r["condition"] for r in rows}
+    return [c for c in CONDITION_NAMES if c in present]
 
 
 def _cell(rows: Sequence[dict], key: str) -> str:
@@ -340,8 +348,11 @@ def _setup(result: Result) -> list[str]:
         f"float. Kinect v1 camera: {CAMERA['width']}x{CAMERA['height']} px, focal {CAMERA['focal_px']:g} px. "
         f"{cropped} of {len(result.cases)} scans have the object touching the image border (`cropped`).",
         "* conditions: `clean`, and `noisy` = the Kinect v1 axial noise of the scanner (Nguyen et al. 2012, "
-        "sigma = 1.2 mm + 1.9 mm (z - 0.4 m)^2 along each ray); noise and ground truth seeded by crc32 of the case "
-        "id.",
+        "sigma = 1.2 mm + 1.9 mm (z - 0.4 m)^2 along each ray)"
+        + (f", and `correlated` = the same sigma, {1 - WHITE_SHARE ** 2:.0%} of its variance smooth over the image (white "
+           f"noise blurred by a Gaussian of {CORRELATION_PX:g} px, as block matching correlates neighbouring pixels) "
+           "and the rest white" if _conditions(result.rows)[-1:] == ["correlated"] else "")
+        + "; noise and ground truth seeded by crc32 of the case id.",
         "* frame: everything (scan, mesh, ground truth) is in the camera frame: camera at the origin, x right, "
         "y down, z forward. A method gets the scan (table included on table cases) and the viewpoint (0, 0, 0); "
         "only the built-in baselines and `thesis` read the scanner's per-point labels, as an oracle segmentation.",

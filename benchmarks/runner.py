@@ -22,7 +22,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .cases import (CONDITIONS, HERE, SHARED_MESHES, VIEWS, Case, Obj, find_objects, make_cases,
+from .cases import (DEFAULT_CONDITIONS, HERE, SHARED_MESHES, VIEWS, Case, Obj, find_objects, make_cases,
                     prepare_case)
 from .methods import Method, MethodInput, Prediction, default_methods, run_method
 
@@ -45,7 +45,7 @@ class Config:
     half: str | None = None
     quick: bool = False
     views: Sequence[int] | None = None
-    conditions: Sequence[str] = tuple(CONDITIONS)
+    conditions: Sequence[str] = DEFAULT_CONDITIONS
     methods: Sequence[str] | None = None
     chains: Sequence[Method] = ()
     jobs: int = 2

@@ -72,8 +72,9 @@ def _load(path: Path):
 @click.option("--height", type=click.IntRange(8, MAX_WIDTH), default=480, show_default=True, help="Image height, pixels.")
 @click.option("--focal", type=click.FloatRange(min=1), default=525.0, show_default=True, help="Focal length, pixels.")
 @click.option("--table/--no-table", default=False, show_default=True, help="Put a support table under the object.")
-@click.option("--noise", type=click.Choice(["none", "kinect", "tail10"]), default="none", show_default=True,
-              help="kinect: sigma(z) = 0.0012 + 0.0019 (z - 0.4)^2 m along the ray; tail10: the thesis's generator.")
+@click.option("--noise", type=click.Choice(["none", "kinect", "kinect-correlated", "tail10"]), default="none",
+              show_default=True, help="kinect: sigma(z) = 0.0012 + 0.0019 (z - 0.4)^2 m along the ray; "
+              "kinect-correlated: the same sigma, mostly smooth over a few pixels; tail10: the thesis's generator.")
 @click.option("--noise-scale", type=click.FloatRange(min=0), default=1.0, show_default=True, help="Multiplies the Kinect sigma.")
 @click.option("--tail-noise", type=click.FloatRange(min=0), default=0.0, show_default=True,
               help="tail10: offset reached or exceeded with 10% chance [model units].")

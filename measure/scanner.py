@@ -25,7 +25,13 @@ from scipy.special import erfinv
 #: P(|N(0, sigma)| >= q) = 0.10  <=>  q = 1.6449 sigma (same reading as ``filters.add_noise``)
 TAIL_QUANTILE = float(np.sqrt(2.0) * erfinv(0.9))
 
-NOISE_MODELS = ("none", "kinect", "tail10")
+NOISE_MODELS = ("none", "kinect", "kinect-correlated", "tail10")
+#: ``"kinect-correlated"``: the Kinect's axial sigma, split into a part smooth over the image (white
+#: noise blurred by a Gaussian of this many pixels: block matching correlates neighbouring pixels) and
+#: a white part of this share of the sigma; chosen so that a scanned table's residuals spread 2.3-2.8
+#: times what local plane fits measure, as mOSD's Kinect tables do (2.2-3.0)
+CORRELATION_PX = 3.0
+WHITE_SHARE = 0.45
 
 
 @dataclass(frozen=True, eq=False)
@@ -177,7 +183,7 @@ def scan_scene(
     extrinsic: np.ndarray | None = None,
     table: bool = False,
     table_size: float | tuple[float, float] | None = None,
-    noise: Literal["none", "kinect", "tail10"] = "none",
+    noise: Literal["none", "kinect", "kinect-correlated", "tail10"] = "none",
     noise_scale: float = 1.0,
     tail_noise: float = 0.0,
     seed: int = 0,
@@ -248,6 +254,13 @@ def scan_scene(
     rng = np.random.default_rng(seed)
     if noise == "kinect":
         points = points + (rng.standard_normal(len(points)) * kinect_sigma(depth, noise_scale))[:, None] * directions
+    elif noise == "kinect-correlated":
+        from scipy import ndimage
+
+        field = ndimage.gaussian_filter(rng.standard_normal((height, width)), CORRELATION_PX, mode="wrap")
+        unit = (np.sqrt(1.0 - WHITE_SHARE**2) * field[v, u] / field.std()
+                + WHITE_SHARE * rng.standard_normal(len(points)))
+        points = points + (unit * kinect_sigma(depth, noise_scale))[:, None] * directions
     elif noise == "tail10":
         points = points + rng.normal(0.0, tail_noise / TAIL_QUANTILE, size=points.shape)
 
@@ -270,7 +283,7 @@ def scan_mesh(
     extrinsic: np.ndarray | None = None,
     table: bool = False,
     table_size: float | tuple[float, float] | None = None,
-    noise: Literal["none", "kinect", "tail10"] = "none",
+    noise: Literal["none", "kinect", "kinect-correlated", "tail10"] = "none",
     noise_scale: float = 1.0,
     tail_noise: float = 0.0,
     seed: int = 0,
@@ -303,10 +316,15 @@ def scan_mesh(
     table_size : float, (width, depth) or None
         Table side, or its extent across and along the viewing direction, in model units;
         None: a square of twice the bbox diagonal.
-    noise : {"none", "kinect", "tail10"}
+    noise : {"none", "kinect", "kinect-correlated", "tail10"}
         ``"kinect"``: axial Gaussian noise along each ray with sigma(z) = noise_scale *
         (0.0012 + 0.0019 (z - 0.4)^2), z the camera depth, model units read as metres (see
-        :func:`kinect_sigma`). ``"tail10"``: the thesis's generator, per-axis Gaussian offsets
+        :func:`kinect_sigma`), independent from pixel to pixel. ``"kinect-correlated"``: the same
+        sigma, ``1 - WHITE_SHARE**2`` of its variance smooth over the image (white noise blurred by a
+        Gaussian of ``CORRELATION_PX`` pixels) and the rest independent: a plane fitted to a few
+        neighbouring points then sees 0.4 of it, as on real Kinect frames (mOSD tables: their residuals'
+        sigma is 2.2-3.0 times what local plane fits measure; 1.2-1.4 times with ``"kinect"``, 2.3-2.8
+        with this). ``"tail10"``: the thesis's generator, per-axis Gaussian offsets
         whose absolute value reaches ``tail_noise`` with 10 % chance (sigma = tail_noise / 1.6449),
         the same reading as the ``add_noise`` filter.
     noise_scale : float

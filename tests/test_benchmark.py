@@ -106,6 +106,23 @@ def test_table_twins_scan_each_table_view_again_without_its_table(tiny, tmp_path
     assert report.table_form_table(rows[:2], [methods.Method("m", "chain", ("a.mlx", "b.mlx"))]) == ""
 
 
+def test_the_correlated_condition_is_asked_for_and_scans_the_same_pixels(tiny, tmp_path):
+    main = importlib.import_module("benchmarks.__main__")
+    assert main.parser().parse_args([]).conditions == ["clean", "noisy"]
+    assert main.parser().parse_args(["--conditions", "correlated"]).conditions == ["correlated"]
+    with pytest.raises(SystemExit):
+        main.parser().parse_args(["--conditions", "speckled"])
+    (box,) = [o for o in tiny.objects if o.name == "box"]
+    assert [c.condition for c in cases.make_cases([box], views=(0,))] == ["clean", "noisy"]
+    scans = {}
+    for case in cases.make_cases([box], views=(0,), conditions=("noisy", "correlated")):
+        with np.load(cases.prepare_case(case, str(tmp_path))["file"]) as data:
+            scans[case.condition] = data["points"]
+    assert len(scans["noisy"]) == len(scans["correlated"]) and not np.array_equal(scans["noisy"], scans["correlated"])
+    rows = [{**r, "condition": "correlated"} for r in tiny.rows]
+    assert report._conditions(tiny.rows) == ["clean"] and report._conditions(rows + tiny.rows) == ["clean", "correlated"]
+
+
 def test_a_failing_method_is_a_result(tiny):
     case = cases.make_cases(tiny.objects[:1], views=(0,), conditions=("clean",))[0]
     facts = cases.prepare_case(case, str(tiny.config.out / "cases"))

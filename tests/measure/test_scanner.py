@@ -65,7 +65,7 @@ def test_visible_mask_of_a_scan_matches_its_points():
 
 
 def test_same_seed_same_noisy_points():
-    for noise, kwargs in (("kinect", {}), ("tail10", {"tail_noise": 0.02})):
+    for noise, kwargs in (("kinect", {}), ("kinect-correlated", {}), ("tail10", {"tail_noise": 0.02})):
         first = scan_mesh(CUBE_V, CUBE_F, noise=noise, seed=7, **kwargs, **SMALL)
         again = scan_mesh(CUBE_V, CUBE_F, noise=noise, seed=7, **kwargs, **SMALL)
         other = scan_mesh(CUBE_V, CUBE_F, noise=noise, seed=8, **kwargs, **SMALL)
@@ -89,6 +89,28 @@ def test_kinect_noise_grows_with_depth():
         assert np.std(along) == pytest.approx(np.sqrt(np.mean(kinect_sigma(clean.depth) ** 2)), rel=0.1)
         spreads.append(np.std(along))
     assert spreads[1] > 3 * spreads[0]
+
+
+def test_correlated_kinect_noise_keeps_its_sigma_but_hides_from_local_plane_fits():
+    # a plane square to the camera at 1 m: the same sigma along the rays as "kinect", but neighbouring
+    # pixels move together, so a plane through a few of them sees little of it
+    from symfilter.filters._surface import fit_surface
+
+    plane_v = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], dtype=float)
+    plane_f = np.array([[0, 1, 2], [0, 2, 3]])
+    view = dict(distance=1.0, azimuth_deg=0.0, elevation_deg=90.0, width=320, height=240, focal_px=262.5)
+    clean = scan_mesh(plane_v, plane_f, **view)
+    local = {}
+    for noise in ("kinect", "kinect-correlated"):
+        noisy = scan_mesh(plane_v, plane_f, noise=noise, seed=3, **view)
+        assert np.array_equal(clean.pixels, noisy.pixels)
+        offsets = noisy.points - clean.points
+        rays = clean.points - clean.camera_position
+        along = np.einsum("ij,ij->i", offsets, rays / np.linalg.norm(rays, axis=1, keepdims=True))
+        assert np.allclose(np.cross(offsets, rays), 0, atol=1e-9)
+        assert np.std(along) == pytest.approx(np.sqrt(np.mean(kinect_sigma(clean.depth) ** 2)), rel=0.1)
+        local[noise] = fit_surface(noisy.points, noisy.camera_position, 16).noise / np.std(along)
+    assert local["kinect"] > 0.7 and local["kinect-correlated"] < 0.6 * local["kinect"]  # 0.76 and 0.36
 
 
 def test_tail10_noise_reaches_its_value_one_time_in_ten():
