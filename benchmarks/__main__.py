@@ -20,7 +20,7 @@ def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m benchmarks",
                                 description="Measure single-view completion on fixed virtual Kinect scans.")
     p.add_argument("--quick", action="store_true",
-                   help="tuning half, views 0 and 1, both conditions (4 cases per object)")
+                   help="tuning half, views 0 and 1, clean and noisy (4 cases per object)")
     p.add_argument("--half", choices=("tuning", "reporting", "both"),
                    help="which half of the objects (default: both; tuning with --quick)")
     p.add_argument("--methods", nargs="+", metavar="NAME", help="only these methods (default: all)")

@@ -2,7 +2,8 @@
 """The benchmark's cases, fixed in code: objects, their class and half, views, scans, ground truth.
 
 Every case is one virtual Kinect v1 view (640x480, focal 525 px) of one mesh, clean or with the
-Kinect axial noise, optionally standing on a table. Everything a method or the evaluation sees is
+Kinect axial noise (``noisy``: independent per pixel; ``correlated``, asked for: mostly smooth over
+neighbouring pixels), optionally standing on a table. Everything a method or the evaluation sees is
 in the **camera frame** (camera at the origin, OpenCV axes: x right, y down, z forward). Every
 random draw is seeded by ``crc32`` of a name: the views by the object's name, the noise and the
 ground-truth samples by the case id.

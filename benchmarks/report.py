@@ -351,7 +351,7 @@ def _setup(result: Result) -> list[str]:
         "sigma = 1.2 mm + 1.9 mm (z - 0.4 m)^2 along each ray)"
         + (f", and `correlated` = the same sigma, {1 - WHITE_SHARE ** 2:.0%} of its variance smooth over the image (white "
            f"noise blurred by a Gaussian of {CORRELATION_PX:g} px, as block matching correlates neighbouring pixels) "
-           "and the rest white" if _conditions(result.rows)[-1:] == ["correlated"] else "")
+           "and the rest white" if "correlated" in _conditions(result.rows) else "")
         + "; noise and ground truth seeded by crc32 of the case id.",
         "* frame: everything (scan, mesh, ground truth) is in the camera frame: camera at the origin, x right, "
         "y down, z forward. A method gets the scan (table included on table cases) and the viewpoint (0, 0, 0); "

@@ -71,10 +71,9 @@ def patch_normals(points: np.ndarray, voxel_of: np.ndarray, centroids: np.ndarra
     for i in range(3):
         for j in range(i, 3):
             covariance[:, i, j] = covariance[:, j, i] = np.bincount(voxel_of, local[:, i] * local[:, j], count)
-    spread, axes = np.linalg.eigh(covariance / np.maximum(sizes, 1)[:, None, None])
+    variances, axes = np.linalg.eigh(covariance / np.maximum(sizes, 1)[:, None, None])
     normals = axes[:, :, 0]
-    # points along one line (a sliver a voxel cuts off a face: one scanner row) fix no normal
-    sparse = (sizes < min_points) | (np.sqrt(np.maximum(spread[:, 1], 0.0)) < min_spread)
+    sparse = (sizes < min_points) | (np.sqrt(np.maximum(variances[:, 1], 0.0)) < min_spread)
     if sparse.any():
         cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(centroids))
         cloud.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=radius, max_nn=30))

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from typing import Literal, Sequence
 
 import numpy as np
+from scipy import ndimage
 from scipy.special import erfinv
 
 #: P(|N(0, sigma)| >= q) = 0.10  <=>  q = 1.6449 sigma (same reading as ``filters.add_noise``)
@@ -255,11 +256,9 @@ def scan_scene(
     if noise == "kinect":
         points = points + (rng.standard_normal(len(points)) * kinect_sigma(depth, noise_scale))[:, None] * directions
     elif noise == "kinect-correlated":
-        from scipy import ndimage
-
         field = ndimage.gaussian_filter(rng.standard_normal((height, width)), CORRELATION_PX, mode="wrap")
-        unit = (np.sqrt(1.0 - WHITE_SHARE**2) * field[v, u] / field.std()
-                + WHITE_SHARE * rng.standard_normal(len(points)))
+        field /= max(float(np.sqrt(np.mean(field**2))), 1e-300)  # unit RMS, also on a tiny image
+        unit = np.sqrt(1.0 - WHITE_SHARE**2) * field[v, u] + WHITE_SHARE * rng.standard_normal(len(points))
         points = points + (unit * kinect_sigma(depth, noise_scale))[:, None] * directions
     elif noise == "tail10":
         points = points + rng.normal(0.0, tail_noise / TAIL_QUANTILE, size=points.shape)

@@ -114,11 +114,18 @@ def test_the_correlated_condition_is_asked_for_and_scans_the_same_pixels(tiny, t
         main.parser().parse_args(["--conditions", "speckled"])
     (box,) = [o for o in tiny.objects if o.name == "box"]
     assert [c.condition for c in cases.make_cases([box], views=(0,))] == ["clean", "noisy"]
-    scans = {}
-    for case in cases.make_cases([box], views=(0,), conditions=("noisy", "correlated")):
+    scans, pixels = {}, {}
+    for case in cases.make_cases([box], views=(0,), conditions=("clean", "noisy", "correlated")):
         with np.load(cases.prepare_case(case, str(tmp_path))["file"]) as data:
-            scans[case.condition] = data["points"]
-    assert len(scans["noisy"]) == len(scans["correlated"]) and not np.array_equal(scans["noisy"], scans["correlated"])
+            scans[case.condition], pixels[case.condition] = data["points"], data["pixels"]
+    assert np.array_equal(pixels["clean"], pixels["noisy"]) and np.array_equal(pixels["clean"], pixels["correlated"])
+    # the offset along each ray, and how much it agrees between horizontal neighbours in the image
+    offsets = {c: np.linalg.norm(scans[c], axis=1) - np.linalg.norm(scans["clean"], axis=1) for c in ("noisy", "correlated")}
+    key = pixels["clean"][:, 1] * 100000 + pixels["clean"][:, 0]
+    right = np.searchsorted(key, key + 1).clip(max=len(key) - 1)
+    pair = key[right] == key + 1
+    agree = {c: np.corrcoef(o[pair], o[right[pair]])[0, 1] for c, o in offsets.items()}
+    assert abs(agree["noisy"]) < 0.1 and agree["correlated"] > 0.6, agree
     rows = [{**r, "condition": "correlated"} for r in tiny.rows]
     assert report._conditions(tiny.rows) == ["clean"] and report._conditions(rows + tiny.rows) == ["clean", "correlated"]
 

@@ -37,6 +37,17 @@ def test_scan_noise_is_seeded(tmp_path):
     assert a.read_bytes() == b.read_bytes() != c.read_bytes()
 
 
+def test_scan_offers_every_noise_model_of_the_scanner(tmp_path):
+    from symfilter.cli.measure import scan
+    from symfilter.measure.scanner import NOISE_MODELS
+
+    (noise,) = [p for p in scan.params if p.name == "noise"]
+    assert tuple(noise.type.choices) == NOISE_MODELS
+    path = tmp_path / "correlated.ply"
+    result = _run("scan", BOX, "-o", path, "--width", 64, "--height", 48, "--focal", 52.5, "--noise", "kinect-correlated")
+    assert result.exit_code == 0 and path.stat().st_size > 0, result.output
+
+
 def test_eval_names_a_bad_file(tmp_path):
     empty = tmp_path / "empty.ply"
     empty.write_bytes(b"")

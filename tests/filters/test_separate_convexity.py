@@ -264,7 +264,7 @@ def test_segments_seen_edge_on_join_their_heaviest_reliable_neighbour():
     assert merge_unreliable(labels, pairs, np.ones(6), unreliable).tolist() == [0] * 6
 
 
-def test_a_box_side_seen_edge_on_stays_with_the_box(shared_data, tmp_path):
+def test_a_box_side_seen_edge_on_stays_with_the_box(tmp_path):
     """The benchmark's sample box on its table, view 3: its grazing side faces came apart in four pieces
     beside 21310 points (1883, 747, 308 and 243); the three seen mostly edge-on go back. A 1070-point
     strip of its top stayed apart: a row of slivers the grid cut off the top face (five points on one
@@ -272,7 +272,7 @@ def test_a_box_side_seen_edge_on_stays_with_the_box(shared_data, tmp_path):
     neighbourhood's, and the box is one object."""
     from benchmarks.cases import find_objects, make_cases, prepare_case
 
-    objects, _ = find_objects(["box"], shared=shared_data / "meshes", note=lambda _: None)
+    objects, _ = find_objects(["box"], shared=None, note=lambda _: None)  # a sample mesh: no ../shared needed
     case = make_cases(objects, views=[3], conditions=["clean"])[0]
     with np.load(prepare_case(case, str(tmp_path))["file"]) as data:
         points, labels = data["points"], data["labels"]
@@ -293,4 +293,4 @@ def test_a_patch_of_points_on_one_line_takes_its_neighbourhoods_normal():
     assert abs(patch_normals(*args)[16, 2]) < 0.1  # its own points: a normal along the face
     normals = patch_normals(*args, min_spread=0.003)
     assert np.allclose(np.abs(normals[:, 2]), 1.0, atol=1e-3)
-    assert abs(patch_normals(*args, min_spread=0.00001)[16, 2]) < 0.1  # spread across the row 1e-4 > limit
+    assert abs(patch_normals(*args, min_spread=0.00001)[16, 2]) < 0.1  # spread across the row 5e-5 > limit
