@@ -228,22 +228,18 @@ def patch_graph(points: np.ndarray, *, voxel: float, viewpoint: np.ndarray | Non
     return PatchGraph(voxel_of, centroids, counts, normals, pairs, keep, reliable)
 
 
-def convexity_segments(points: np.ndarray, *, voxel: float, viewpoint: np.ndarray | None, up: np.ndarray,
-                       concavity_deg: float = 10.0, smoothness: float = 0.5, normal_radius: float = 3.0,
-                       grazing_deg: float = 80.0, adjacency: float = 1.5, min_segment_points: int = 0,
-                       convex_tolerance_deg: float = 6.0) -> np.ndarray:
+def convexity_segments(points: np.ndarray, *, min_segment_points: int = 0, **graph_options) -> np.ndarray:
     """(n,) segment label per point (``0..k-1``, numbered by first voxel) of the (n, 3) ``points``.
 
-    Segments are the connected components of the kept connections of the :func:`patch_graph`;
+    Segments are the connected components of the kept connections of the :func:`patch_graph` built
+    with ``graph_options`` (its keyword arguments: ``voxel``, ``viewpoint``, ``up``, ...);
     segments lying mostly on patches seen edge-on join their heaviest reliable neighbour
     (:func:`merge_unreliable`), then segments of fewer than ``min_segment_points`` points are merged
     into their largest neighbour.
     """
     if len(points) == 0:
         return np.empty(0, dtype=np.int64)
-    graph = patch_graph(points, voxel=voxel, viewpoint=viewpoint, up=up, concavity_deg=concavity_deg,
-                        smoothness=smoothness, normal_radius=normal_radius, grazing_deg=grazing_deg,
-                        adjacency=adjacency, convex_tolerance_deg=convex_tolerance_deg)
+    graph = patch_graph(points, **graph_options)
     joined = graph.pairs[graph.keep]
     count = len(graph.centroids)
     adjacency_matrix = coo_matrix((np.ones(len(joined), dtype=np.int8), (joined[:, 0], joined[:, 1])),

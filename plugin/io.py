@@ -115,11 +115,16 @@ def is_scan_file(path: str | os.PathLike, camera: dict[str, float] | None = None
 INTRINSICS = ("fx", "fy", "cx", "cy")
 
 
+def _gives_intrinsics(camera: dict[str, float] | None) -> bool:
+    """Whether the command-line ``camera`` options hold all of ``fx fy cx cy``."""
+    return bool(camera) and all(k in camera for k in INTRINSICS)
+
+
 def is_depth_frame(path: Path, camera: dict[str, float] | None = None) -> bool:
     """``NAME-depth.png`` with a ``camera_params.json`` beside it; with intrinsics in ``camera``, any
     PNG but ``NAME-color.png``."""
     name = Path(path).name.lower()
-    if camera and all(k in camera for k in INTRINSICS):
+    if _gives_intrinsics(camera):
         return name.endswith(".png") and not name.endswith(COLOR_SUFFIX)
     return name.endswith(DEPTH_SUFFIX) and (Path(path).parent / CAMERA_PARAMS).is_file()
 
@@ -139,7 +144,7 @@ def frame_intrinsics(depth_path: Path, camera: dict[str, float] | None = None) -
     """The intrinsics of a depth image: ``camera_params.json`` beside it, ``camera``'s values over them."""
     given = {k: float(v) for k, v in (camera or {}).items() if k in INTRINSICS}
     json_path = Path(depth_path).parent / CAMERA_PARAMS
-    complete = len(given) == len(INTRINSICS)
+    complete = _gives_intrinsics(camera)
     if complete and not json_path.is_file():
         return given
     return {**read_intrinsics(json_path, require=not complete), **given}
