@@ -33,7 +33,8 @@ def parser() -> argparse.ArgumentParser:
                         "of the same view), and compare the two forms pair by pair")
     p.add_argument("--conditions", nargs="+", choices=tuple(CONDITIONS), default=list(DEFAULT_CONDITIONS),
                    help="scan conditions (default: clean noisy); correlated: the Kinect noise, most of it smooth "
-                        "over a few pixels, as real frames show it")
+                        "over a few pixels, as real Kinect frames show it; stereo: smoother still, as the RealSense "
+                        "frames show it")
     p.add_argument("--jobs", type=int, default=2, help="worker processes per method (0: in this process)")
     p.add_argument("--out", type=Path, default=HERE / "out", help="output folder (default benchmarks/out)")
     p.add_argument("--no-page", dest="page", action="store_false",

@@ -2,8 +2,8 @@
 """The benchmark's cases, fixed in code: objects, their class and half, views, scans, ground truth.
 
 Every case is one virtual Kinect v1 view (640x480, focal 525 px) of one mesh, clean or with the
-Kinect axial noise (``noisy``: independent per pixel; ``correlated``, asked for: mostly smooth over
-neighbouring pixels), optionally standing on a table. Everything a method or the evaluation sees is
+Kinect axial noise (``noisy``: independent per pixel; ``correlated`` and ``stereo``, asked for: mostly
+smooth over neighbouring pixels, as a Kinect's and a RealSense's is), optionally standing on a table. Everything a method or the evaluation sees is
 in the **camera frame** (camera at the origin, OpenCV axes: x right, y down, z forward). Every
 random draw is seeded by ``crc32`` of a name: the views by the object's name, the noise and the
 ground-truth samples by the case id.
@@ -32,9 +32,11 @@ AZIMUTH_DEG = (0.0, 360.0)
 ELEVATION_DEG = (15.0, 60.0)
 DISTANCE_M = (0.6, 1.2)
 TABLE_VIEWS = (1, 3)
-CONDITIONS = {"clean": dict(noise="none"), "noisy": dict(noise="kinect"), "correlated": dict(noise="kinect-correlated")}
-#: What a run scans unless told (``--conditions``): ``correlated`` is the same Kinect sigma, part of it
-#: smooth over the image as on real frames (measured on mOSD, see measure.scanner.CORRELATION_PX)
+CONDITIONS = {"clean": dict(noise="none"), "noisy": dict(noise="kinect"), "correlated": dict(noise="kinect-correlated"),
+              "stereo": dict(noise="stereo-correlated")}
+#: What a run scans unless told (``--conditions``): ``correlated`` and ``stereo`` are the same Kinect
+#: sigma, part of it smooth over the image as on real frames (measured on mOSD's Kinect frames and on the
+#: RealSense frames, see measure.scanner.CORRELATION_PX and STEREO_CORRELATION_PX)
 DEFAULT_CONDITIONS = ("clean", "noisy")
 HALVES = ("reporting", "tuning")
 CLASSES = ("box", "round", "other", "control")

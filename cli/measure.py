@@ -11,6 +11,7 @@ import click
 import numpy as np
 
 from symfilter.cli import _fail, main
+from symfilter.measure.scanner import NOISE_MODELS
 
 
 #: largest image a scan renders: about 140 bytes of ray data per pixel, 600 MB at the limit
@@ -72,9 +73,10 @@ def _load(path: Path):
 @click.option("--height", type=click.IntRange(8, MAX_WIDTH), default=480, show_default=True, help="Image height, pixels.")
 @click.option("--focal", type=click.FloatRange(min=1), default=525.0, show_default=True, help="Focal length, pixels.")
 @click.option("--table/--no-table", default=False, show_default=True, help="Put a support table under the object.")
-@click.option("--noise", type=click.Choice(["none", "kinect", "kinect-correlated", "tail10"]), default="none",
+@click.option("--noise", type=click.Choice(list(NOISE_MODELS)), default="none",
               show_default=True, help="kinect: sigma(z) = 0.0012 + 0.0019 (z - 0.4)^2 m along the ray; "
-              "kinect-correlated: the same sigma, mostly smooth over a few pixels; tail10: the thesis's generator.")
+              "kinect-correlated: the same sigma, mostly smooth over a few pixels (as a Kinect's); stereo-correlated: "
+              "smoother still (as a RealSense's); tail10: the thesis's generator.")
 @click.option("--noise-scale", type=click.FloatRange(min=0), default=1.0, show_default=True, help="Multiplies the Kinect sigma.")
 @click.option("--tail-noise", type=click.FloatRange(min=0), default=0.0, show_default=True,
               help="tail10: offset reached or exceeded with 10% chance [model units].")

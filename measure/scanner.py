@@ -26,13 +26,18 @@ from scipy.special import erfinv
 #: P(|N(0, sigma)| >= q) = 0.10  <=>  q = 1.6449 sigma (same reading as ``filters.add_noise``)
 TAIL_QUANTILE = float(np.sqrt(2.0) * erfinv(0.9))
 
-NOISE_MODELS = ("none", "kinect", "kinect-correlated", "tail10")
+NOISE_MODELS = ("none", "kinect", "kinect-correlated", "stereo-correlated", "tail10")
 #: ``"kinect-correlated"``: the Kinect's axial sigma, split into a part smooth over the image (white
 #: noise blurred by a Gaussian of this many pixels: block matching correlates neighbouring pixels) and
 #: a white part of this share of the sigma; chosen so that a scanned table's residuals spread 2.3-2.8
 #: times what local plane fits measure, as mOSD's Kinect tables do (2.2-3.0)
 CORRELATION_PX = 3.0
 WHITE_SHARE = 0.45
+#: ``"stereo-correlated"``: the same sigma, smooth over more pixels with less of it white, chosen so that
+#: a scanned table's residuals spread 6.0-7.3 times what local plane fits measure, as the RealSense
+#: frames' tables do (6-8: a stereo camera's block matching correlates wider windows)
+STEREO_CORRELATION_PX = 8.0
+STEREO_WHITE_SHARE = 0.17
 
 
 @dataclass(frozen=True, eq=False)
@@ -184,7 +189,7 @@ def scan_scene(
     extrinsic: np.ndarray | None = None,
     table: bool = False,
     table_size: float | tuple[float, float] | None = None,
-    noise: Literal["none", "kinect", "kinect-correlated", "tail10"] = "none",
+    noise: Literal["none", "kinect", "kinect-correlated", "stereo-correlated", "tail10"] = "none",
     noise_scale: float = 1.0,
     tail_noise: float = 0.0,
     seed: int = 0,
@@ -255,10 +260,12 @@ def scan_scene(
     rng = np.random.default_rng(seed)
     if noise == "kinect":
         points = points + (rng.standard_normal(len(points)) * kinect_sigma(depth, noise_scale))[:, None] * directions
-    elif noise == "kinect-correlated":
-        field = ndimage.gaussian_filter(rng.standard_normal((height, width)), CORRELATION_PX, mode="wrap")
+    elif noise in ("kinect-correlated", "stereo-correlated"):
+        pixels, share = (CORRELATION_PX, WHITE_SHARE) if noise == "kinect-correlated" else (STEREO_CORRELATION_PX,
+                                                                                             STEREO_WHITE_SHARE)
+        field = ndimage.gaussian_filter(rng.standard_normal((height, width)), pixels, mode="wrap")
         field /= max(float(np.sqrt(np.mean(field**2))), 1e-300)  # unit RMS, also on a tiny image
-        unit = np.sqrt(1.0 - WHITE_SHARE**2) * field[v, u] + WHITE_SHARE * rng.standard_normal(len(points))
+        unit = np.sqrt(1.0 - share**2) * field[v, u] + share * rng.standard_normal(len(points))
         points = points + (unit * kinect_sigma(depth, noise_scale))[:, None] * directions
     elif noise == "tail10":
         points = points + rng.normal(0.0, tail_noise / TAIL_QUANTILE, size=points.shape)
@@ -282,7 +289,7 @@ def scan_mesh(
     extrinsic: np.ndarray | None = None,
     table: bool = False,
     table_size: float | tuple[float, float] | None = None,
-    noise: Literal["none", "kinect", "kinect-correlated", "tail10"] = "none",
+    noise: Literal["none", "kinect", "kinect-correlated", "stereo-correlated", "tail10"] = "none",
     noise_scale: float = 1.0,
     tail_noise: float = 0.0,
     seed: int = 0,
@@ -315,7 +322,7 @@ def scan_mesh(
     table_size : float, (width, depth) or None
         Table side, or its extent across and along the viewing direction, in model units;
         None: a square of twice the bbox diagonal.
-    noise : {"none", "kinect", "kinect-correlated", "tail10"}
+    noise : {"none", "kinect", "kinect-correlated", "stereo-correlated", "tail10"}
         ``"kinect"``: axial Gaussian noise along each ray with sigma(z) = noise_scale *
         (0.0012 + 0.0019 (z - 0.4)^2), z the camera depth, model units read as metres (see
         :func:`kinect_sigma`), independent from pixel to pixel. ``"kinect-correlated"``: the same
@@ -323,7 +330,9 @@ def scan_mesh(
         Gaussian of ``CORRELATION_PX`` pixels) and the rest independent: a plane fitted to a few
         neighbouring points then sees 0.4 of it, as on real Kinect frames (mOSD tables: their residuals'
         sigma is 2.2-3.0 times what local plane fits measure; 1.2-1.4 times with ``"kinect"``, 2.3-2.8
-        with this). ``"tail10"``: the thesis's generator, per-axis Gaussian offsets
+        with this). ``"stereo-correlated"``: the same sigma, smooth over ``STEREO_CORRELATION_PX``
+        pixels with a white share of ``STEREO_WHITE_SHARE``, as on the RealSense frames (their tables'
+        ratio is 6-8; 6.0-7.3 with this). ``"tail10"``: the thesis's generator, per-axis Gaussian offsets
         whose absolute value reaches ``tail_noise`` with 10 % chance (sigma = tail_noise / 1.6449),
         the same reading as the ``add_noise`` filter.
     noise_scale : float

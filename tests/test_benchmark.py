@@ -106,28 +106,32 @@ def test_table_twins_scan_each_table_view_again_without_its_table(tiny, tmp_path
     assert report.table_form_table(rows[:2], [methods.Method("m", "chain", ("a.mlx", "b.mlx"))]) == ""
 
 
-def test_the_correlated_condition_is_asked_for_and_scans_the_same_pixels(tiny, tmp_path):
+def test_the_correlated_conditions_are_asked_for_and_scan_the_same_pixels(tiny, tmp_path):
     main = importlib.import_module("benchmarks.__main__")
     assert main.parser().parse_args([]).conditions == ["clean", "noisy"]
     assert main.parser().parse_args(["--conditions", "correlated"]).conditions == ["correlated"]
+    assert main.parser().parse_args(["--conditions", "stereo", "clean"]).conditions == ["stereo", "clean"]
     with pytest.raises(SystemExit):
         main.parser().parse_args(["--conditions", "speckled"])
     (box,) = [o for o in tiny.objects if o.name == "box"]
     assert [c.condition for c in cases.make_cases([box], views=(0,))] == ["clean", "noisy"]
     scans, pixels = {}, {}
-    for case in cases.make_cases([box], views=(0,), conditions=("clean", "noisy", "correlated")):
+    for case in cases.make_cases([box], views=(0,), conditions=("clean", "noisy", "correlated", "stereo")):
         with np.load(cases.prepare_case(case, str(tmp_path))["file"]) as data:
             scans[case.condition], pixels[case.condition] = data["points"], data["pixels"]
-    assert np.array_equal(pixels["clean"], pixels["noisy"]) and np.array_equal(pixels["clean"], pixels["correlated"])
+    assert all(np.array_equal(pixels["clean"], pixels[c]) for c in ("noisy", "correlated", "stereo"))
     # the offset along each ray, and how much it agrees between horizontal neighbours in the image
-    offsets = {c: np.linalg.norm(scans[c], axis=1) - np.linalg.norm(scans["clean"], axis=1) for c in ("noisy", "correlated")}
+    offsets = {c: np.linalg.norm(scans[c], axis=1) - np.linalg.norm(scans["clean"], axis=1)
+               for c in ("noisy", "correlated", "stereo")}
     key = pixels["clean"][:, 1] * 100000 + pixels["clean"][:, 0]
     right = np.searchsorted(key, key + 1).clip(max=len(key) - 1)
     pair = key[right] == key + 1
     agree = {c: np.corrcoef(o[pair], o[right[pair]])[0, 1] for c, o in offsets.items()}
-    assert abs(agree["noisy"]) < 0.1 and agree["correlated"] > 0.6, agree
+    assert abs(agree["noisy"]) < 0.1 and agree["correlated"] > 0.6 and agree["stereo"] > agree["correlated"] + 0.1, agree
     rows = [{**r, "condition": "correlated"} for r in tiny.rows]
+    stereo = [{**r, "condition": "stereo"} for r in tiny.rows]
     assert report._conditions(tiny.rows) == ["clean"] and report._conditions(rows + tiny.rows) == ["clean", "correlated"]
+    assert report._conditions(stereo + rows) == ["correlated", "stereo"]
 
 
 def test_a_failing_method_is_a_result(tiny):

@@ -101,7 +101,7 @@ def test_correlated_kinect_noise_keeps_its_sigma_but_hides_from_local_plane_fits
     view = dict(distance=1.0, azimuth_deg=0.0, elevation_deg=90.0, width=320, height=240, focal_px=262.5)
     clean = scan_mesh(plane_v, plane_f, **view)
     local = {}
-    for noise in ("kinect", "kinect-correlated"):
+    for noise in ("kinect", "kinect-correlated", "stereo-correlated"):
         noisy = scan_mesh(plane_v, plane_f, noise=noise, seed=3, **view)
         assert np.array_equal(clean.pixels, noisy.pixels)
         offsets = noisy.points - clean.points
@@ -111,6 +111,7 @@ def test_correlated_kinect_noise_keeps_its_sigma_but_hides_from_local_plane_fits
         assert np.std(along) == pytest.approx(np.sqrt(np.mean(kinect_sigma(clean.depth) ** 2)), rel=0.1)
         local[noise] = fit_surface(noisy.points, noisy.camera_position, 16).noise / np.std(along)
     assert local["kinect"] > 0.7 and local["kinect-correlated"] < 0.6 * local["kinect"]  # 0.76 and 0.36
+    assert local["stereo-correlated"] < 0.5 * local["kinect-correlated"], local  # 0.14: smoother still, as a RealSense's
 
 
 def test_tail10_noise_reaches_its_value_one_time_in_ten():
