@@ -3,10 +3,10 @@
 
 Every case is one virtual Kinect v1 view (640x480, focal 525 px) of one mesh, clean or with the
 Kinect axial noise (``noisy``: independent per pixel; ``correlated`` and ``stereo``, asked for: mostly
-smooth over neighbouring pixels, as a Kinect's and a RealSense's is), optionally standing on a table. Everything a method or the evaluation sees is
-in the **camera frame** (camera at the origin, OpenCV axes: x right, y down, z forward). Every
-random draw is seeded by ``crc32`` of a name: the views by the object's name, the noise and the
-ground-truth samples by the case id.
+smooth over neighbouring pixels, as a Kinect's and a RealSense's noise are), optionally standing on a
+table. Everything a method or the evaluation sees is in the **camera frame** (camera at the origin,
+OpenCV axes: x right, y down, z forward). Every random draw is seeded by ``crc32`` of a name: the
+views by the object's name, the noise and the ground-truth samples by the case id.
 """
 
 from __future__ import annotations
