@@ -24,7 +24,7 @@ import numpy as np
 
 from symfilter.measure.scanner import CORRELATION_PX, STEREO_CORRELATION_PX, STEREO_WHITE_SHARE, WHITE_SHARE
 
-from .cases import (AZIMUTH_DEG, CAMERA, CLASSES, DISTANCE_M, ELEVATION_DEG, GT_POINTS, HERE, RESCALED,
+from .cases import (AZIMUTH_DEG, CAMERA, CLASSES, CONDITIONS, DISTANCE_M, ELEVATION_DEG, GT_POINTS, HERE, RESCALED,
                     RESCALED_DIAGONAL, REPO, SPLIT, TABLE_VIEWS, Y_UP)
 from .methods import (BOHG_ANGLE_STEP_DEG, BOHG_CELL_PX, BOHG_OFFSET_STEP, BOHG_SAMPLES, BOHG_TOLERANCE,
                       POISSON_DEPTH, PRED_SAMPLES, THESIS_DIAGONAL, Method)
@@ -32,7 +32,7 @@ from .runner import ROW_KEYS, TAU, Result
 
 HALF_TITLES = {"reporting": "reporting half — the numbers we claim",
                "tuning": "tuning half — used to choose parameters; not a claim"}
-CONDITION_NAMES = ("clean", "noisy", "correlated", "stereo")
+CONDITION_NAMES = tuple(CONDITIONS)
 STAGE_BAND = (3000, 8000)
 DIGITS = {"chamfer_l1_rel": 4, "seconds": 3, "ratio": 2, "peak_mb": 0}
 METRICS = (("fscore", "F@1%"), ("chamfer_l1_rel", "CD-L1"), ("precision", "P@1%"), ("unseen_recall", "unseen R@1%"))
@@ -330,6 +330,7 @@ def _setup(result: Result) -> list[str]:
                              for half in ("tuning", "reporting")] for cls in CLASSES])
     cropped = len({r["case"] for r in result.rows if r["cropped"]})
     views = ", ".join(str(v) for v in config.resolved_views())
+    conditions = _conditions(result.rows)
     lines = [
         "## Setup", "",
         f"* objects: {len(result.objects)} ({len(result.skipped)} skipped: no mesh"
@@ -351,9 +352,9 @@ def _setup(result: Result) -> list[str]:
         "sigma = 1.2 mm + 1.9 mm (z - 0.4 m)^2 along each ray)"
         + (f", and `correlated` = the same sigma, {1 - WHITE_SHARE ** 2:.0%} of its variance smooth over the image (white "
            f"noise blurred by a Gaussian of {CORRELATION_PX:g} px, as block matching correlates neighbouring pixels) "
-           "and the rest white" if "correlated" in _conditions(result.rows) else "")
+           "and the rest white" if "correlated" in conditions else "")
         + (f", and `stereo` = the same sigma, {1 - STEREO_WHITE_SHARE ** 2:.0%} of its variance smooth over "
-           f"{STEREO_CORRELATION_PX:g} px, as on the RealSense frames" if "stereo" in _conditions(result.rows) else "")
+           f"{STEREO_CORRELATION_PX:g} px, as on the RealSense frames" if "stereo" in conditions else "")
         + "; noise and ground truth seeded by crc32 of the case id.",
         "* frame: everything (scan, mesh, ground truth) is in the camera frame: camera at the origin, x right, "
         "y down, z forward. A method gets the scan (table included on table cases) and the viewpoint (0, 0, 0); "

@@ -17,7 +17,7 @@ Conventions
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal, Sequence
+from typing import Literal, Sequence, get_args
 
 import numpy as np
 from scipy import ndimage
@@ -26,7 +26,8 @@ from scipy.special import erfinv
 #: P(|N(0, sigma)| >= q) = 0.10  <=>  q = 1.6449 sigma (same reading as ``filters.add_noise``)
 TAIL_QUANTILE = float(np.sqrt(2.0) * erfinv(0.9))
 
-NOISE_MODELS = ("none", "kinect", "kinect-correlated", "stereo-correlated", "tail10")
+NoiseModel = Literal["none", "kinect", "kinect-correlated", "stereo-correlated", "tail10"]
+NOISE_MODELS: tuple[str, ...] = get_args(NoiseModel)
 #: ``"kinect-correlated"``: the Kinect's axial sigma, split into a part smooth over the image (white
 #: noise blurred by a Gaussian of this many pixels: block matching correlates neighbouring pixels) and
 #: a white part of this share of the sigma; chosen so that a scanned table's residuals spread 2.3-2.8
@@ -38,6 +39,9 @@ WHITE_SHARE = 0.45
 #: frames' tables do (6-8: a stereo camera's block matching correlates wider windows)
 STEREO_CORRELATION_PX = 8.0
 STEREO_WHITE_SHARE = 0.17
+#: the models smooth over the image: (Gaussian blur in pixels, share of the sigma left white)
+SMOOTH_NOISE = {"kinect-correlated": (CORRELATION_PX, WHITE_SHARE),
+                "stereo-correlated": (STEREO_CORRELATION_PX, STEREO_WHITE_SHARE)}
 
 
 @dataclass(frozen=True, eq=False)
@@ -189,7 +193,7 @@ def scan_scene(
     extrinsic: np.ndarray | None = None,
     table: bool = False,
     table_size: float | tuple[float, float] | None = None,
-    noise: Literal["none", "kinect", "kinect-correlated", "stereo-correlated", "tail10"] = "none",
+    noise: NoiseModel = "none",
     noise_scale: float = 1.0,
     tail_noise: float = 0.0,
     seed: int = 0,
@@ -260,9 +264,8 @@ def scan_scene(
     rng = np.random.default_rng(seed)
     if noise == "kinect":
         points = points + (rng.standard_normal(len(points)) * kinect_sigma(depth, noise_scale))[:, None] * directions
-    elif noise in ("kinect-correlated", "stereo-correlated"):
-        pixels, share = (CORRELATION_PX, WHITE_SHARE) if noise == "kinect-correlated" else (STEREO_CORRELATION_PX,
-                                                                                             STEREO_WHITE_SHARE)
+    elif noise in SMOOTH_NOISE:
+        pixels, share = SMOOTH_NOISE[noise]
         field = ndimage.gaussian_filter(rng.standard_normal((height, width)), pixels, mode="wrap")
         field /= max(float(np.sqrt(np.mean(field**2))), 1e-300)  # unit RMS, also on a tiny image
         unit = np.sqrt(1.0 - share**2) * field[v, u] + share * rng.standard_normal(len(points))
@@ -289,7 +292,7 @@ def scan_mesh(
     extrinsic: np.ndarray | None = None,
     table: bool = False,
     table_size: float | tuple[float, float] | None = None,
-    noise: Literal["none", "kinect", "kinect-correlated", "stereo-correlated", "tail10"] = "none",
+    noise: NoiseModel = "none",
     noise_scale: float = 1.0,
     tail_noise: float = 0.0,
     seed: int = 0,
