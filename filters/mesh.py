@@ -107,21 +107,43 @@ def _ensure_normals(pcd, cloud: Cloud, neighbours: int) -> str:
     return "estimated, outward from the centroid"
 
 
+#: Qhull's input is jittered by this share of the bounding-box diagonal (see :func:`_tetrahedra`).
+DELAUNAY_JITTER = 1e-7
+
+
+def _tetrahedra(o3d, points: np.ndarray) -> tuple:
+    """The Delaunay tetrahedra of the (n, 3) ``points`` as Open3D's alpha shape takes them: a TetraMesh
+    and its (n,) map to the points. Qhull slows a hundredfold on exactly coplanar samples (a box's faces:
+    40 s for 12k points, 0.4 s jittered), so it triangulates a copy moved by a seeded jitter of
+    ``DELAUNAY_JITTER`` of the diagonal, far below any spacing; the tetrahedra index the points themselves."""
+    from scipy.spatial import Delaunay
+
+    diagonal = float(np.linalg.norm(np.ptp(points, axis=0)))
+    jitter = np.random.default_rng(0).normal(scale=DELAUNAY_JITTER * max(diagonal, 1e-300), size=points.shape)
+    simplices = Delaunay(points + jitter).simplices
+    mesh = o3d.geometry.TetraMesh(o3d.utility.Vector3dVector(points),
+                                  o3d.utility.Vector4iVector(simplices.astype(np.int32)))
+    return mesh, list(range(len(points)))
+
+
 def _reconstruct(o3d, pcd, method: str, spacing: float, alpha: float, depth: int, quantile: float, report: dict):
     Mesh = o3d.geometry.TriangleMesh
+    if method in ("naive", "alpha"):
+        tetrahedra = _tetrahedra(o3d, np.asarray(pcd.points))
+        shape = lambda radius: Mesh.create_from_point_cloud_alpha_shape(pcd, radius, *tetrahedra)  # noqa: E731
     if method == "naive":
         # Open3D keeps tetrahedra by circumradius: samples of a thin shell (a sphere) need an
         # alpha near the shell's radius, so double it until something is left
         diagonal = np.linalg.norm(np.ptp(np.asarray(pcd.points), axis=0))
         report["alpha"] = NAIVE_ALPHA_SPACINGS * spacing
-        result = Mesh.create_from_point_cloud_alpha_shape(pcd, report["alpha"])
+        result = shape(report["alpha"])
         while not len(result.triangles) and report["alpha"] < diagonal:
             report["alpha"] *= 2.0
-            result = Mesh.create_from_point_cloud_alpha_shape(pcd, report["alpha"])
+            result = shape(report["alpha"])
         return result
     if method == "alpha":
         report["alpha"] = float(alpha)
-        return Mesh.create_from_point_cloud_alpha_shape(pcd, float(alpha))
+        return shape(float(alpha))
     if method == "ball-pivoting":
         radii = [r * spacing for r in BPA_RADII]
         report["radii"] = radii
