@@ -131,3 +131,15 @@ def test_golden_sphere_poisson_can_fail(golden):
 def test_docstring_examples():
     outcome = doctest.testmod(module)
     assert outcome.attempted > 0 and outcome.failed == 0
+
+
+@pytest.mark.parametrize("method", ["naive", "alpha"])
+def test_alpha_shapes_of_exactly_coplanar_samples_have_the_input_points_as_vertices(method):
+    # Qhull triangulates a jittered copy (exactly coplanar faces slow it a hundredfold); the mesh is on the points
+    from scipy.spatial import cKDTree
+
+    cloud = completed_box(0.05)
+    out = mesh(cloud, method=method, alpha=0.1)
+    assert len(out.faces) > 1000
+    assert cKDTree(cloud.points).query(out.points)[0].max() < 1e-7 * 3  # Open3D's VTK pass rounds to float32
+    assert np.array_equal(out.faces, mesh(cloud, method=method, alpha=0.1).faces)
