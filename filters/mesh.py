@@ -115,15 +115,18 @@ def _tetrahedra(o3d, points: np.ndarray) -> tuple:
     """The Delaunay tetrahedra of the (n, 3) ``points`` as Open3D's alpha shape takes them: a TetraMesh
     and its (n,) map to the points. Qhull slows a hundredfold on exactly coplanar samples (a box's faces:
     40 s for 12k points, 0.4 s jittered), so it triangulates a copy moved by a seeded jitter of
-    ``DELAUNAY_JITTER`` of the diagonal, far below any spacing; the tetrahedra index the points themselves."""
+    ``DELAUNAY_JITTER`` of the diagonal, far below any spacing; the tetrahedra index the points themselves,
+    each repeated point once (as Qhull itself keeps them)."""
     from scipy.spatial import Delaunay
 
-    diagonal = float(np.linalg.norm(np.ptp(points, axis=0)))
-    jitter = np.random.default_rng(0).normal(scale=DELAUNAY_JITTER * max(diagonal, 1e-300), size=points.shape)
-    simplices = Delaunay(points + jitter).simplices
-    mesh = o3d.geometry.TetraMesh(o3d.utility.Vector3dVector(points),
+    first = np.sort(np.unique(points, axis=0, return_index=True)[1])
+    distinct = points[first]
+    diagonal = float(np.linalg.norm(np.ptp(distinct, axis=0)))
+    jitter = np.random.default_rng(0).normal(scale=DELAUNAY_JITTER * max(diagonal, 1e-300), size=distinct.shape)
+    simplices = Delaunay(distinct + jitter).simplices
+    mesh = o3d.geometry.TetraMesh(o3d.utility.Vector3dVector(distinct),
                                   o3d.utility.Vector4iVector(simplices.astype(np.int32)))
-    return mesh, list(range(len(points)))
+    return mesh, first.tolist()
 
 
 def _reconstruct(o3d, pcd, method: str, spacing: float, alpha: float, depth: int, quantile: float, report: dict):
