@@ -143,3 +143,9 @@ def test_alpha_shapes_of_exactly_coplanar_samples_have_the_input_points_as_verti
     assert len(out.faces) > 1000
     assert cKDTree(cloud.points).query(out.points)[0].max() < 1e-7 * 3  # Open3D's VTK pass rounds to float32
     assert np.array_equal(out.faces, mesh(cloud, method=method, alpha=0.1).faces)
+
+
+def test_a_repeated_point_is_one_vertex():
+    points = completed_box(0.05).points
+    out = mesh(Cloud(np.r_[points, points[:500]]))
+    assert len(out.faces) > 1000 and len(np.unique(out.points, axis=0)) == len(out.points)
