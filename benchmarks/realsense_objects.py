@@ -96,9 +96,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not (args.data / "rgbd-realsense").is_dir():
         print(f"skipped: no RealSense frames in {args.data}", file=sys.stderr)
         return 0
-    table = markdown(run(args.data, args.chain), args.chain.name)
+    chain = args.chain.resolve()
+    shown = chain.relative_to(HERE.parent) if chain.is_relative_to(HERE.parent) else chain
+    table = markdown(run(args.data, chain), chain.name)
     args.out.write_text("# The RealSense frames, object by object\n\nWritten by `python -m benchmarks.realsense_objects"
-                        f" --chain {args.chain.name}`. See the module's docstring for what is counted.\n\n" + table)
+                        f" --chain {shown}`. See the module's docstring for what is counted.\n\n" + table)
     print(table, end="")
     return 0
 
