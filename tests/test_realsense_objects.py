@@ -20,11 +20,13 @@ realsense_objects = importlib.import_module("benchmarks.realsense_objects")
 WIDTH = 100
 
 
-def layer(name: str, pixels: list[int], synthesized: int = 0, role: str = "object") -> Cloud:
-    """A layer observing ``pixels`` (row-major, WIDTH wide), plus ``synthesized`` added points."""
+def layer(name: str, pixels: list[int], synthesized: int = 0, role: str = "object",
+          synthesized_pixel: int = -1) -> Cloud:
+    """A layer observing ``pixels`` (row-major, WIDTH wide), plus ``synthesized`` added points carrying
+    ``synthesized_pixel`` (the chain copies a source pixel onto added points)."""
     n = len(pixels) + synthesized
     return Cloud(np.zeros((n, 3)), name=name, role=role,
-                 attrs={"pixel": np.r_[pixels, np.full(synthesized, -1)].astype(np.int64),
+                 attrs={"pixel": np.r_[pixels, np.full(synthesized, synthesized_pixel)].astype(np.int64),
                         "synthesized": np.r_[np.zeros(len(pixels)), np.ones(synthesized)].astype(np.uint8)})
 
 
@@ -33,7 +35,8 @@ def test_objects_are_found_by_the_nearest_observed_pixel_and_joined_objects_are_
     layers = [layer("support", [at(50, 50)], role="support"),
               layer("object-00", [at(10, 10), at(11, 10)], synthesized=5),  # a can, completed
               layer("object-01", [at(40, 40), at(60, 40)]),                 # a drill and a mug in one layer
-              layer("object-02", [at(90, 90)], synthesized=3)]
+              # added points carry the mug's own pixel: only observed pixels may find an object's layer
+              layer("object-02", [at(90, 90)], synthesized=3, synthesized_pixel=at(58, 40))]
     marks = {"can": (12, 11), "drill": (41, 42), "mug": (58, 40), "bowl": (50, 52), "far": (80, 80)}
     rows = {r["object"]: r for r in realsense_objects.score_frame(layers, marks, WIDTH)}
     assert rows["can"] == {"object": "can", "layer": "object-00", "apart": True, "completed": True, "shares": []}
@@ -46,7 +49,7 @@ def test_objects_are_found_by_the_nearest_observed_pixel_and_joined_objects_are_
     assert "| f | 5 | 1 | 1 | 1 |" in table and "| f | drill | object-01 (with mug) | no | no |" in table
 
 
-def test_every_marked_frame_exists_and_every_mark_lies_in_its_image():
+def test_the_marks_name_the_four_frames_and_lie_in_a_640x480_image():
     marks = json.loads(realsense_objects.MARKS.read_text())
     assert sorted(marks) == ["000000", "000001", "000002", "000003"]
     for objects in marks.values():
