@@ -36,19 +36,20 @@ def score_frame(layers, marks: dict[str, Sequence[int]], width: int) -> list[dic
     object's name to its (u, v) pixel."""
     objects = [layer for layer in layers if layer.role == "object" and "pixel" in layer.attrs]
     observed = [layer.attr("synthesized", 0, np.uint8) == 0 for layer in objects]
-    pixels = np.concatenate([layer.attrs["pixel"][seen] for layer, seen in zip(objects, observed)] or [[]])
-    owner = np.concatenate([np.full(int(seen.sum()), k) for k, seen in enumerate(observed)] or [[]]).astype(int)
+    none = [np.empty(0, dtype=np.int64)]  # so that a frame without object layers concatenates too
+    pixels = np.concatenate(none + [layer.attrs["pixel"][seen] for layer, seen in zip(objects, observed)])
+    owner = np.concatenate(none + [np.full(int(seen.sum()), k) for k, seen in enumerate(observed)])
     found: dict[str, int | None] = {}
     for name, (u, v) in marks.items():
-        distance = np.hypot(pixels % width - u, pixels // width - v) if len(pixels) else np.empty(0)
-        nearest = int(np.argmin(distance)) if len(distance) else -1
+        distance = np.hypot(pixels % width - u, pixels // width - v)
+        nearest = int(np.argmin(distance)) if len(pixels) else -1
         found[name] = int(owner[nearest]) if nearest >= 0 and distance[nearest] <= MAX_PIXELS else None
     rows = []
     for name, k in found.items():
         shares = sorted(other for other, j in found.items() if other != name and j is not None and j == k)
         rows.append({"object": name, "layer": None if k is None else objects[k].name,
                      "apart": k is not None and not shares,
-                     "completed": k is not None and bool(objects[k].attr("synthesized", 0, np.uint8).any()),
+                     "completed": k is not None and not observed[k].all(),
                      "shares": shares})
     return rows
 
@@ -69,7 +70,7 @@ def run(data: Path = SHARED_SCANS, chain: Path = CHAIN, marks_path: Path = MARKS
 
 def markdown(results: dict[str, list[dict]], chain_name: str) -> str:
     """Totals per frame, then one line per object."""
-    lines = [f"| frame | objects | apart | completed | completed and apart |", "|---|---|---|---|---|"]
+    lines = ["| frame | objects | apart | completed | completed and apart |", "|---|---|---|---|---|"]
     total = np.zeros(4, int)
     for frame, rows in results.items():
         counts = np.array([len(rows), sum(r["apart"] for r in rows), sum(r["completed"] for r in rows),
