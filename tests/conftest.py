@@ -127,9 +127,18 @@ def shared_data() -> Path:
     return SHARED_DATA
 
 
+@pytest.hookimpl(optionalhook=True)
+def pytest_testnodedown(node, error):
+    """pytest-xdist: a worker's visited goldens join the controller's, which checks for orphans."""
+    _visited.update(Path(path) for path in getattr(node, "workeroutput", {}).get("golden_visited", []))
+
+
 def pytest_sessionfinish(session, exitstatus):
     # Orphan goldens (no test visited them) fail a full run; partial runs (-k, paths) skip the check.
     config = session.config
+    if hasattr(config, "workeroutput"):  # a pytest-xdist worker: the controller checks the union
+        config.workeroutput["golden_visited"] = sorted(str(path) for path in _visited)
+        return
     whole_suite = all(Path(a).resolve() == GOLDEN.parent for a in config.args) or not config.args
     if exitstatus != 0 or config.getoption("--regen-goldens") or not whole_suite:
         return
@@ -140,3 +149,4 @@ def pytest_sessionfinish(session, exitstatus):
         names = ", ".join(str(p.relative_to(GOLDEN)) for p in orphans)
         print(f"\nunused golden files (delete them or test them): {names}")
         session.exitstatus = 1
+

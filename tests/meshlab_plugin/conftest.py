@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import subprocess
@@ -23,8 +24,23 @@ SCRIPT = ROOT / "tools" / "meshlab-plugin.sh"
 
 def _build(*args: str) -> None:
     env = {**os.environ, "SYMFILTER_PYTHON": sys.executable}
-    done = subprocess.run(["bash", str(SCRIPT), *args], cwd=ROOT, env=env, capture_output=True, text=True)
+    lock = ROOT / "build" / "meshlab" / "tests.lock"
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    # each pytest-xdist worker sets up these session fixtures: one build at a time, so that a second
+    # one finds the first's build up to date instead of writing the same files under it
+    with lock.open("w") as held:
+        fcntl.flock(held, fcntl.LOCK_EX)
+        done = subprocess.run(["bash", str(SCRIPT), *args], cwd=ROOT, env=env, capture_output=True, text=True)
     assert done.returncode == 0, f"tools/meshlab-plugin.sh {' '.join(args)} failed:\n{done.stderr[-3000:]}"
+
+
+def meshlabserver(*args: str, cwd) -> subprocess.CompletedProcess:
+    """Debian's meshlabserver under a virtual X server. ``xvfb-run -a`` takes the first free display
+    from ``-n``: pytest-xdist workers start from their own (gw0 99, gw1 119, ...), since two runs
+    that look at the same moment can both take the same one."""
+    worker = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0").removeprefix("gw") or 0)
+    return subprocess.run(["xvfb-run", "-a", "-n", str(99 + 20 * worker), "meshlabserver", *args], cwd=cwd,
+                          capture_output=True, text=True, timeout=600)
 
 
 @pytest.fixture(scope="session")

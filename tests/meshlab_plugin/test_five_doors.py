@@ -11,7 +11,7 @@ import sys
 import numpy as np
 import pytest
 
-from .conftest import ROOT, in_pymeshlab
+from .conftest import ROOT, in_pymeshlab, meshlabserver
 
 BOX = ROOT / "samples" / "scans" / "box.ply"
 CHAIN = ROOT / "samples" / "chains" / "symfilter.mlx"
@@ -40,8 +40,7 @@ def test_symfilter_run_accepts_3(reference):
 
 
 def test_meshlabserver(plugin_2020, reference, tmp_path):
-    done = subprocess.run(["xvfb-run", "-a", "meshlabserver", "-i", str(BOX), "-o", str(tmp_path / "out.ply"),
-                           "-m", "vn", "-s", str(CHAIN)], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    done = meshlabserver("-i", str(BOX), "-o", str(tmp_path / "out.ply"), "-m", "vn", "-s", str(CHAIN), cwd=tmp_path)
     found = set(re.findall(r"symfilter symmetry-complete: box: accepted planes (\[.*\])", done.stdout + done.stderr))
     assert len(found) == 1, done.stdout[-2000:]
     found = list(found)

@@ -15,7 +15,7 @@ from symfilter.plugin import registry
 from symfilter.plugin.io import load_scan
 from symfilter.plugin.mlx import chain_of, write_mlx
 
-from .conftest import ROOT, assert_same_points
+from .conftest import ROOT, assert_same_points, meshlabserver
 
 BOX = ROOT / "samples" / "scans" / "box.ply"
 CHAINS = ROOT / "samples" / "chains"
@@ -28,11 +28,6 @@ CHAINS = ROOT / "samples" / "chains"
 MIXED = write_mlx(chain_of("Remove Duplicate Vertices", registry.get("voxelize").bind(voxel_size="2%"),
                            registry.get("add-noise").bind(noise="0.2%", seed=1), "Remove Duplicate Vertices",
                            "symmetry-complete").steps)
-
-
-def meshlabserver(*args: str, cwd) -> subprocess.CompletedProcess:
-    return subprocess.run(["xvfb-run", "-a", "meshlabserver", *args], cwd=cwd, capture_output=True, text=True,
-                          timeout=600)
 
 
 def symfilter_run(chain, out):
