@@ -74,14 +74,16 @@ class DaskExecutor:
             # The workers start with SIGINT and SIGHUP ignored (kept across exec): a terminal signals
             # the whole group, and only this process decides, as with --jobs. No dashboard (it needs
             # bokeh); the scheduler's HTTP server on a free loopback port, not on 8787, where a second
-            # batch would warn that the port is taken.
+            # batch would warn that the port is taken. Dask's own logs only at CRITICAL: closing the
+            # cluster races the workers' heartbeats, which dask logs as ERROR tracebacks (seen when the
+            # machine is busy), and every scan's failure is reported by the batch itself.
             terminal = (signal.SIGINT, signal.SIGHUP)
             previous = {s: signal.signal(s, signal.SIG_IGN) for s in terminal} if _main_thread() else {}
             try:
                 with dask.config.set({"distributed.scheduler.allowed-failures": LOCAL_ALLOWED_FAILURES}):
                     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                            host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                                           scheduler_kwargs={"dashboard": False}, silence_logs=logging.ERROR)
+                                           scheduler_kwargs={"dashboard": False}, silence_logs=logging.CRITICAL)
             except Exception as error:
                 raise ClusterUnavailable(f"cannot start a dask LocalCluster: {type(error).__name__}: "
                                          f"{' '.join(str(error).split())}") from None
