@@ -74,16 +74,14 @@ class DaskExecutor:
             # The workers start with SIGINT and SIGHUP ignored (kept across exec): a terminal signals
             # the whole group, and only this process decides, as with --jobs. No dashboard (it needs
             # bokeh); the scheduler's HTTP server on a free loopback port, not on 8787, where a second
-            # batch would warn that the port is taken. Dask's own logs only at CRITICAL: closing the
-            # cluster races the workers' heartbeats, which dask logs as ERROR tracebacks (seen when the
-            # machine is busy), and every scan's failure is reported by the batch itself.
+            # batch would warn that the port is taken.
             terminal = (signal.SIGINT, signal.SIGHUP)
             previous = {s: signal.signal(s, signal.SIG_IGN) for s in terminal} if _main_thread() else {}
             try:
                 with dask.config.set({"distributed.scheduler.allowed-failures": LOCAL_ALLOWED_FAILURES}):
                     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                            host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                                           scheduler_kwargs={"dashboard": False}, silence_logs=logging.CRITICAL)
+                                           scheduler_kwargs={"dashboard": False}, silence_logs=logging.ERROR)
             except Exception as error:
                 raise ClusterUnavailable(f"cannot start a dask LocalCluster: {type(error).__name__}: "
                                          f"{' '.join(str(error).split())}") from None
@@ -102,11 +100,19 @@ class DaskExecutor:
         """Disconnect (and stop a LocalCluster); the scans' kept subprocesses on the workers end too."""
         try:  # a worker restarting or gone is skipped: its processes end with it
             self.client.run(_close_idle_pools, on_error="ignore")
+            if self.cluster is not None:
+                self.client.run(_quiet_dask_logs, on_error="ignore")
         except Exception:  # the scheduler is gone
             pass
         self.client.close()
         if self.cluster is not None:
-            self.cluster.close()
+            dask_logs = logging.getLogger("distributed")
+            level = dask_logs.level
+            dask_logs.setLevel(logging.CRITICAL)  # the scheduler and nannies of our LocalCluster, in this process
+            try:
+                self.cluster.close()
+            finally:
+                dask_logs.setLevel(level)
 
     def run(self, chain: Chain, todo: list[_Job], stage_root: Path, out_dir: Path, *, timeout: float,
             options: dict[str, Any], on_done: Callable[[_Job, ScanOutcome], None]) -> None:
@@ -186,6 +192,13 @@ def _pool(key: tuple, stage_root: str) -> WorkerPool:
     if kept is not None:
         kept[1].close()
     return _POOLS[thread][1]
+
+
+def _quiet_dask_logs() -> None:
+    """Dask's logs at CRITICAL only (run on each worker of our LocalCluster before it closes): closing
+    it races the workers' heartbeats, which dask logs as ERROR tracebacks at exit (seen once on a busy
+    machine); while scans run, its ERRORs (a worker that cannot restart) still show."""
+    logging.getLogger("distributed").setLevel(logging.CRITICAL)
 
 
 def _close_idle_pools() -> int:

@@ -149,4 +149,3 @@ def pytest_sessionfinish(session, exitstatus):
         names = ", ".join(str(p.relative_to(GOLDEN)) for p in orphans)
         print(f"\nunused golden files (delete them or test them): {names}")
         session.exitstatus = 1
-

@@ -94,14 +94,15 @@ for api in $APIS; do
 done
 
 if [ "$INSTALL" = 1 ]; then
+  # -C: an unchanged build is not copied again, under a MeshLab that is starting up and scanning its plugins
   for api in $APIS; do
     if [ "$api" = 2020 ]; then
-      $SUDO install -m 644 "$OUT/b2020/libfilter_symfilter.so" /usr/lib/x86_64-linux-gnu/meshlab/plugins/
+      $SUDO install -C -m 644 "$OUT/b2020/libfilter_symfilter.so" /usr/lib/x86_64-linux-gnu/meshlab/plugins/
       echo "meshlab-plugin: installed into /usr/lib/x86_64-linux-gnu/meshlab/plugins/ (MeshLab 2020.09)" >&2
     else
       target="${XDG_DATA_HOME:-$HOME/.local/share}/symfilter/meshlab"
       mkdir -p "$target"
-      install -m 644 "$OUT/b2025/libfilter_symfilter.so" "$target/"
+      install -C -m 644 "$OUT/b2025/libfilter_symfilter.so" "$target/"
       echo "meshlab-plugin: installed into $target/ (pymeshlab: symfilter.plugin.hosts.bridge.load_meshlab_plugin())" >&2
     fi
   done

@@ -35,11 +35,11 @@ def _build(*args: str) -> None:
 
 
 def meshlabserver(*args: str, cwd) -> subprocess.CompletedProcess:
-    """Debian's meshlabserver under a virtual X server. ``xvfb-run -a`` takes the first free display
-    from ``-n``: pytest-xdist workers start from their own (gw0 99, gw1 119, ...), since two runs
-    that look at the same moment can both take the same one."""
+    """Debian's meshlabserver under a virtual X server. ``xvfb-run -n N -a`` looks for a free display
+    from N on (after ``-a``, ``-n`` would pin N): pytest-xdist workers look from their own N (gw0 99,
+    gw1 119, ...), so that two starting at the same moment do not both try the same one."""
     worker = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0").removeprefix("gw") or 0)
-    return subprocess.run(["xvfb-run", "-a", "-n", str(99 + 20 * worker), "meshlabserver", *args], cwd=cwd,
+    return subprocess.run(["xvfb-run", "-n", str(99 + 20 * worker), "-a", "meshlabserver", *args], cwd=cwd,
                           capture_output=True, text=True, timeout=600)
 
 
