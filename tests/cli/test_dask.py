@@ -174,6 +174,24 @@ def test_dask_local_starts_its_own_cluster_of_jobs_processes(tmp_path):
     assert _lines(dask.stderr) == _lines(local.stderr) and len(dask.stderr.splitlines()) == 2, dask.stderr  # no dask noise
 
 
+def test_closing_our_local_cluster_quiets_dask_but_its_errors_show_while_scans_run():
+    # closing a LocalCluster races its workers' heartbeats, which dask logs as ERROR tracebacks (once
+    # on a busy machine); the race cannot be forced, so a worker logs such an ERROR itself, before and
+    # after what close() does first
+    code = ("import logging\n"
+            "from symfilter.plugin.cluster import DaskExecutor, _quiet_dask_logs\n"
+            "def shout(when):\n"
+            "    logging.getLogger('distributed.worker').error('a dask ERROR %s', when)\n"
+            "executor = DaskExecutor.connect('local', 1)\n"
+            "executor.client.run(shout, 'while scans run')\n"
+            "executor.client.run(_quiet_dask_logs)\n"
+            "executor.client.run(shout, 'at close')\n"
+            "executor.close()\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "a dask ERROR while scans run" in done.stderr and "a dask ERROR at close" not in done.stderr
+
+
 def test_an_unreachable_scheduler_exits_2_in_one_line_before_anything_is_written(tmp_path):
     import socket
 
