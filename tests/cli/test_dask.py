@@ -176,16 +176,19 @@ def test_dask_local_starts_its_own_cluster_of_jobs_processes(tmp_path):
 
 def test_closing_our_local_cluster_quiets_dask_but_its_errors_show_while_scans_run():
     # closing a LocalCluster races its workers' heartbeats, which dask logs as ERROR tracebacks (once
-    # on a busy machine); the race cannot be forced, so a worker logs such an ERROR itself, before and
-    # after what close() does first
+    # on a busy machine); the race cannot be forced, so a worker plugin logs such an ERROR itself as its
+    # worker closes, and the worker logs one while the batch runs
     code = ("import logging\n"
-            "from symfilter.plugin.cluster import DaskExecutor, _quiet_dask_logs\n"
+            "from distributed import WorkerPlugin\n"
+            "from symfilter.plugin.cluster import DaskExecutor\n"
             "def shout(when):\n"
             "    logging.getLogger('distributed.worker').error('a dask ERROR %s', when)\n"
+            "class ShoutAtTeardown(WorkerPlugin):\n"
+            "    def teardown(self, worker):\n"
+            "        shout('at close')\n"
             "executor = DaskExecutor.connect('local', 1)\n"
+            "executor.client.register_plugin(ShoutAtTeardown())\n"
             "executor.client.run(shout, 'while scans run')\n"
-            "executor.client.run(_quiet_dask_logs)\n"
-            "executor.client.run(shout, 'at close')\n"
             "executor.close()\n")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
