@@ -3,7 +3,8 @@
 
 Every case is one virtual Kinect v1 view (640x480, focal 525 px) of one mesh, clean or with the
 Kinect axial noise (``noisy``: independent per pixel; ``correlated`` and ``stereo``, asked for: mostly
-smooth over neighbouring pixels, as a Kinect's and a RealSense's noise are), optionally standing on a
+smooth over neighbouring pixels, as a Kinect's and a RealSense's noise are; ``stereo-edges``, asked for:
+``stereo`` with depth edges that ramp over a few pixels, as the RealSense frames' do), optionally standing on a
 table. Everything a method or the evaluation sees is in the **camera frame** (camera at the origin,
 OpenCV axes: x right, y down, z forward). Every random draw is seeded by ``crc32`` of a name: the
 views by the object's name, the noise and the ground-truth samples by the case id.
@@ -19,6 +20,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from symfilter.measure.scanner import STEREO_EDGE_SMEAR_PX
+
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 SHARED_MESHES = REPO.parent / "shared" / "data" / "meshes"
@@ -33,10 +36,12 @@ ELEVATION_DEG = (15.0, 60.0)
 DISTANCE_M = (0.6, 1.2)
 TABLE_VIEWS = (1, 3)
 CONDITIONS = {"clean": dict(noise="none"), "noisy": dict(noise="kinect"), "correlated": dict(noise="kinect-correlated"),
-              "stereo": dict(noise="stereo-correlated")}
+              "stereo": dict(noise="stereo-correlated"),
+              "stereo-edges": dict(noise="stereo-correlated", edge_smear_px=STEREO_EDGE_SMEAR_PX)}
 #: What a run scans unless told (``--conditions``): ``correlated`` and ``stereo`` are the same Kinect
 #: sigma, part of it smooth over the image as on real frames (measured on mOSD's Kinect frames and on the
-#: RealSense frames, see measure.scanner.CORRELATION_PX and STEREO_CORRELATION_PX)
+#: RealSense frames, see measure.scanner.CORRELATION_PX and STEREO_CORRELATION_PX); ``stereo-edges`` also
+#: ramps the depth edges as the RealSense frames do (measure.scanner.STEREO_EDGE_SMEAR_PX)
 DEFAULT_CONDITIONS = ("clean", "noisy")
 HALVES = ("reporting", "tuning")
 CLASSES = ("box", "round", "other", "control")

@@ -42,6 +42,11 @@ STEREO_WHITE_SHARE = 0.17
 #: the models smooth over the image: (Gaussian blur in pixels, share of the sigma left white)
 SMOOTH_NOISE = {"kinect-correlated": (CORRELATION_PX, WHITE_SHARE),
                 "stereo-correlated": (STEREO_CORRELATION_PX, STEREO_WHITE_SHARE)}
+#: ``edge_smear_px`` that makes depth edges ramp as on the RealSense frames: over the rows of a frame,
+#: the windows of 8 pixels whose depth changes by at least 40 mm have a largest single-pixel step of
+#: median 0.27-0.33 of the change on three of the four frames (0.63 on the fourth; 0.29 with this),
+#: against 0.96-1.0 on mOSD's Kinect frames and on scans without smear
+STEREO_EDGE_SMEAR_PX = 1.5
 
 
 @dataclass(frozen=True, eq=False)
@@ -181,6 +186,17 @@ def _table(vertices: np.ndarray, size, eye: np.ndarray) -> tuple[np.ndarray, np.
     return np.column_stack([corners, np.full(4, low[2])]), np.array([[0, 1, 2], [0, 2, 3]])
 
 
+def _smeared(depth: np.ndarray, u: np.ndarray, v: np.ndarray, width: int, height: int, sigma_px: float) -> np.ndarray:
+    """Camera depth (n,) of the hits at pixels (u, v) after a Gaussian blur of ``sigma_px`` over the hit
+    pixels only (normalized convolution): a stereo camera's matching window straddles a depth edge, so
+    the edge ramps from the near surface to the far one over a few pixels; smooth surfaces barely move."""
+    image, hit = np.zeros((height, width)), np.zeros((height, width))
+    image[v, u], hit[v, u] = depth, 1.0
+    blurred = ndimage.gaussian_filter(image, sigma_px, mode="constant")
+    weight = ndimage.gaussian_filter(hit, sigma_px, mode="constant")
+    return blurred[v, u] / weight[v, u]
+
+
 def scan_scene(
     meshes: Sequence[tuple[np.ndarray, np.ndarray]],
     *,
@@ -196,13 +212,14 @@ def scan_scene(
     noise: NoiseModel = "none",
     noise_scale: float = 1.0,
     tail_noise: float = 0.0,
+    edge_smear_px: float = 0.0,
     seed: int = 0,
     target_diagonal: float | None = None,
 ) -> ScanResult:
     """Scan several meshes at once (object ``i`` is labelled ``i``); see :func:`scan_mesh`."""
     if noise not in NOISE_MODELS:
         raise ValueError(f"'noise' must be one of {NOISE_MODELS}: {noise!r}")
-    for name, value in (("noise_scale", noise_scale), ("tail_noise", tail_noise)):
+    for name, value in (("noise_scale", noise_scale), ("tail_noise", tail_noise), ("edge_smear_px", edge_smear_px)):
         if not value >= 0:
             raise ValueError(f"'{name}' must be >= 0: {value}")
     if width < 1 or height < 1 or not focal_px > 0:
@@ -260,6 +277,9 @@ def scan_scene(
     points = eye + t[:, None] * directions
     normals = np.where((np.einsum("ij,ij->i", normals, directions) > 0)[:, None], -normals, normals)
     depth = (points - eye) @ rotation[2]
+    if edge_smear_px > 0:
+        points = eye + _smeared(depth, u, v, width, height, edge_smear_px)[:, None] / (directions @ rotation[2])[:, None] \
+            * directions
 
     rng = np.random.default_rng(seed)
     if noise == "kinect":
@@ -295,6 +315,7 @@ def scan_mesh(
     noise: NoiseModel = "none",
     noise_scale: float = 1.0,
     tail_noise: float = 0.0,
+    edge_smear_px: float = 0.0,
     seed: int = 0,
     target_diagonal: float | None = None,
 ) -> ScanResult:
@@ -342,6 +363,10 @@ def scan_mesh(
         Multiplier of the Kinect sigma.
     tail_noise : float
         Offset reached with 10 % chance by ``"tail10"`` noise, model units.
+    edge_smear_px : float
+        Before the noise, each hit moves along its ray to the depth of a Gaussian blur of this many
+        pixels over the hit pixels, so that depth edges ramp as a stereo camera's do (0: sharp;
+        ``STEREO_EDGE_SMEAR_PX`` matches the RealSense frames).
     seed : int
         Seed of the numpy generator; the same seed gives the same points.
     target_diagonal : float or None
@@ -367,7 +392,7 @@ def scan_mesh(
     return scan_scene([(vertices, faces)], width=width, height=height, focal_px=focal_px,
                       azimuth_deg=azimuth_deg, elevation_deg=elevation_deg, distance=distance,
                       extrinsic=extrinsic, table=table, table_size=table_size, noise=noise,
-                      noise_scale=noise_scale, tail_noise=tail_noise, seed=seed,
+                      noise_scale=noise_scale, tail_noise=tail_noise, edge_smear_px=edge_smear_px, seed=seed,
                       target_diagonal=target_diagonal)
 
 

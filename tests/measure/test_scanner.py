@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from scipy import ndimage
 
 from symfilter.measure import (camera_position_of, evaluate, kinect_sigma, look_at, sample_surface, scan_mesh,
                                scan_scene, visible_mask)
@@ -193,3 +194,40 @@ def test_rectangular_table_is_aligned_with_the_view():
     assert table[:, 1].max() - table[:, 1].min() > 1.6
     with pytest.raises(ValueError, match="'table_size' must be > 0"):
         scan_mesh(CUBE_V, CUBE_F, table=True, table_size=(1.0, 0.0))
+
+
+def _largest_step_shares(scan, width: int, window: int = 8, jump: float = 0.04) -> np.ndarray:
+    """Along the image rows: for every run of ``window`` hit pixels whose range changes by at least
+    ``jump``, the largest single-pixel step as a share of that change (1: a sharp edge)."""
+    image = np.full((scan.pixels[:, 1].max() + 1, width), np.nan)
+    image[scan.pixels[:, 1], scan.pixels[:, 0]] = np.linalg.norm(scan.points - scan.camera_position, axis=1)
+    runs = np.lib.stride_tricks.sliding_window_view(image, window, axis=1).reshape(-1, window)
+    runs = runs[~np.isnan(runs).any(axis=1)]
+    change = np.abs(runs[:, -1] - runs[:, 0])
+    runs, change = runs[change >= jump], change[change >= jump]
+    return np.abs(np.diff(runs, axis=1)).max(axis=1) / change
+
+
+def test_edge_smear_ramps_depth_edges_over_pixels_and_leaves_flat_surfaces_where_they_were():
+    view = dict(width=320, height=240, focal_px=262.5, distance=1.0, elevation_deg=35.0, table=True)
+    cube = CUBE_V * 0.1
+    sharp = scan_mesh(cube, CUBE_F, **view)
+    smeared = scan_mesh(cube, CUBE_F, edge_smear_px=1.5, **view)
+    assert np.array_equal(sharp.pixels, smeared.pixels)
+    assert np.array_equal(sharp.points, scan_mesh(cube, CUBE_F, edge_smear_px=0.0, **view).points)
+    rays = sharp.points - sharp.camera_position
+    assert np.allclose(np.cross(smeared.points - sharp.points, rays), 0, atol=1e-9)  # along the rays only
+    # 0.06 m in 8 pixels (3.8 mm each here) is steeper than the table, which slopes 1.4 mm per mm across
+    sharp_steps = np.median(_largest_step_shares(sharp, 320, jump=0.06))
+    smeared_steps = np.median(_largest_step_shares(smeared, 320, jump=0.06))
+    assert sharp_steps > 0.8 and smeared_steps < 0.4, (sharp_steps, smeared_steps)  # 0.90, 0.27
+    # 10 pixels clear of any edge (the cube, the table's own border against no hit) a point moves by less
+    # than 0.1 mm (a plane's depth is not linear across the image; the Kinect sigma there is 1.5 mm)
+    table = sharp.object == -1
+    image = np.zeros((240, 320), bool)
+    image[sharp.pixels[table, 1], sharp.pixels[table, 0]] = True
+    inner = ndimage.binary_erosion(image, iterations=10, border_value=0)[sharp.pixels[:, 1], sharp.pixels[:, 0]]
+    assert inner.sum() > 500
+    assert np.abs(smeared.points[inner] - sharp.points[inner]).max() < 1e-4
+    with pytest.raises(ValueError, match="edge_smear_px"):
+        scan_mesh(cube, CUBE_F, edge_smear_px=-1.0, **view)
