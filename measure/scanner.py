@@ -45,7 +45,7 @@ SMOOTH_NOISE = {"kinect-correlated": (CORRELATION_PX, WHITE_SHARE),
 #: ``edge_smear_px`` that makes depth edges ramp as on the RealSense frames: over the rows of a frame,
 #: the windows of 8 pixels whose depth changes by at least 40 mm have a largest single-pixel step of
 #: median 0.27-0.33 of the change on three of the four frames (0.63 on the fourth; 0.29 with this),
-#: against 0.96-1.0 on mOSD's Kinect frames and on scans without smear
+#: against 0.96-1.01 on mOSD's Kinect frames and on scans without smear
 STEREO_EDGE_SMEAR_PX = 1.5
 
 
