@@ -222,6 +222,8 @@ def scan_scene(
     for name, value in (("noise_scale", noise_scale), ("tail_noise", tail_noise), ("edge_smear_px", edge_smear_px)):
         if not value >= 0:
             raise ValueError(f"'{name}' must be >= 0: {value}")
+    if not np.isfinite(edge_smear_px):
+        raise ValueError(f"'edge_smear_px' must be finite: {edge_smear_px}")
     if width < 1 or height < 1 or not focal_px > 0:
         raise ValueError(f"image must be at least 1x1 with focal_px > 0: {width}x{height}, {focal_px}")
 
@@ -278,8 +280,8 @@ def scan_scene(
     normals = np.where((np.einsum("ij,ij->i", normals, directions) > 0)[:, None], -normals, normals)
     depth = (points - eye) @ rotation[2]
     if edge_smear_px > 0:
-        points = eye + _smeared(depth, u, v, width, height, edge_smear_px)[:, None] / (directions @ rotation[2])[:, None] \
-            * directions
+        along = _smeared(depth, u, v, width, height, edge_smear_px) / (directions @ rotation[2])
+        points = eye + along[:, None] * directions
 
     rng = np.random.default_rng(seed)
     if noise == "kinect":

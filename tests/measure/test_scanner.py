@@ -229,5 +229,6 @@ def test_edge_smear_ramps_depth_edges_over_pixels_and_leaves_flat_surfaces_where
     inner = ndimage.binary_erosion(image, iterations=10, border_value=0)[sharp.pixels[:, 1], sharp.pixels[:, 0]]
     assert inner.sum() > 500
     assert np.abs(smeared.points[inner] - sharp.points[inner]).max() < 1e-4
-    with pytest.raises(ValueError, match="edge_smear_px"):
-        scan_mesh(cube, CUBE_F, edge_smear_px=-1.0, **view)
+    for bad in (-1.0, np.inf, np.nan):
+        with pytest.raises(ValueError, match="edge_smear_px"):
+            scan_mesh(cube, CUBE_F, edge_smear_px=bad, **view)
