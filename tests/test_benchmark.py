@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy import ndimage
 
 ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # dash installs an unrelated top-level ``benchmarks`` package
@@ -132,6 +133,27 @@ def test_the_correlated_conditions_are_asked_for_and_scan_the_same_pixels(tiny, 
     stereo = [{**r, "condition": "stereo"} for r in tiny.rows]
     assert report._conditions(tiny.rows) == ["clean"] and report._conditions(rows + tiny.rows) == ["clean", "correlated"]
     assert report._conditions(stereo + rows) == ["correlated", "stereo"]
+
+
+def test_stereo_edges_is_stereo_with_the_depth_edges_ramped(tiny, tmp_path):
+    main = importlib.import_module("benchmarks.__main__")
+    assert main.parser().parse_args(["--conditions", "stereo-edges"]).conditions == ["stereo-edges"]
+    assert cases.CONDITIONS["stereo-edges"] == {**cases.CONDITIONS["stereo"], "edge_smear_px": 1.5}
+    (box,) = [o for o in tiny.objects if o.name == "box"]
+    shares = {}
+    for case in cases.make_cases([box], views=(1,), conditions=("stereo", "stereo-edges")):  # on its table
+        with np.load(cases.prepare_case(case, str(tmp_path))["file"]) as data:
+            points, pixels = data["points"], data["pixels"]
+        # along the rows: runs of 8 hit pixels whose range changes by 4 cm, largest step / change
+        image = np.full(tuple(pixels.max(axis=0)[::-1] + 1), np.nan)
+        image[pixels[:, 1], pixels[:, 0]] = np.linalg.norm(points, axis=1)
+        runs = np.lib.stride_tricks.sliding_window_view(image, 8, axis=1).reshape(-1, 8)
+        runs = runs[~np.isnan(runs).any(axis=1)]
+        change = np.abs(runs[:, -1] - runs[:, 0])
+        runs, change = runs[change >= 0.04], change[change >= 0.04]
+        shares[case.condition] = float(np.median(np.abs(np.diff(runs, axis=1)).max(axis=1) / change))
+    assert shares["stereo"] > 0.8 and shares["stereo-edges"] < 0.4, shares  # 0.99, 0.26
+    assert report._conditions([{"condition": "stereo-edges"}, {"condition": "clean"}]) == ["clean", "stereo-edges"]
 
 
 def test_a_failing_method_is_a_result(tiny):
