@@ -20,7 +20,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from symfilter.measure.scanner import STEREO_EDGE_SMEAR_PX
+from symfilter.measure.scanner import STEREO_EDGE_KEEP, STEREO_EDGE_SMEAR_PX
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
@@ -37,7 +37,8 @@ DISTANCE_M = (0.6, 1.2)
 TABLE_VIEWS = (1, 3)
 CONDITIONS = {"clean": dict(noise="none"), "noisy": dict(noise="kinect"), "correlated": dict(noise="kinect-correlated"),
               "stereo": dict(noise="stereo-correlated"),
-              "stereo-edges": dict(noise="stereo-correlated", edge_smear_px=STEREO_EDGE_SMEAR_PX)}
+              "stereo-edges": dict(noise="stereo-correlated", edge_smear_px=STEREO_EDGE_SMEAR_PX,
+                                   edge_keep=STEREO_EDGE_KEEP)}
 #: What a run scans unless told (``--conditions``): ``correlated`` and ``stereo`` are the same Kinect
 #: sigma, part of it smooth over the image as on real frames (measured on mOSD's Kinect frames and on the
 #: RealSense frames, see measure.scanner.CORRELATION_PX and STEREO_CORRELATION_PX); ``stereo-edges`` also

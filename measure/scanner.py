@@ -42,11 +42,14 @@ STEREO_WHITE_SHARE = 0.17
 #: the models smooth over the image: (Gaussian blur in pixels, share of the sigma left white)
 SMOOTH_NOISE = {"kinect-correlated": (CORRELATION_PX, WHITE_SHARE),
                 "stereo-correlated": (STEREO_CORRELATION_PX, STEREO_WHITE_SHARE)}
-#: ``edge_smear_px`` that makes depth edges ramp as on the RealSense frames: over the rows of a frame,
-#: the windows of 8 pixels whose depth changes by at least 40 mm have a largest single-pixel step of
-#: median 0.27-0.33 of the change on three of the four frames (0.63 on the fourth; 0.29 with this),
-#: against 0.96-1.01 on mOSD's Kinect frames and on scans without smear
-STEREO_EDGE_SMEAR_PX = 1.5
+#: ``edge_smear_px`` and ``edge_keep`` that make depth edges ramp as on the RealSense frames. Over the
+#: rows of a frame, the runs of 8 pixels whose depth changes by 40-60 / 60-100 / 100-200 / 200-400 mm
+#: ramp (largest single step under 0.3 of the change) in 0.58-0.75 / 0.60-0.75 / 0.15-0.49 / 0.02-0.25
+#: of the cases on the four frames, 0.67 / 0.80 / 0.21 / 0.00 with these on a table scene at 1 m, and
+#: 0.00-0.01 on mOSD's Kinect frames and on scans without smear: small steps ramp, large ones stay sharp,
+#: as behind an edge-preserving filter (librealsense's spatial filter smooths across small steps only)
+STEREO_EDGE_SMEAR_PX = 2.0
+STEREO_EDGE_KEEP = 0.10
 
 
 @dataclass(frozen=True, eq=False)
@@ -186,15 +189,33 @@ def _table(vertices: np.ndarray, size, eye: np.ndarray) -> tuple[np.ndarray, np.
     return np.column_stack([corners, np.full(4, low[2])]), np.array([[0, 1, 2], [0, 2, 3]])
 
 
-def _smeared(depth: np.ndarray, u: np.ndarray, v: np.ndarray, width: int, height: int, sigma_px: float) -> np.ndarray:
-    """Camera depth (n,) of the hits at pixels (u, v) after a Gaussian blur of ``sigma_px`` over the hit
-    pixels only (normalized convolution): a stereo camera's matching window straddles a depth edge, so
-    the edge ramps from the near surface to the far one over a few pixels; smooth surfaces barely move."""
-    image, hit = np.zeros((height, width)), np.zeros((height, width))
-    image[v, u], hit[v, u] = depth, 1.0
-    blurred = ndimage.gaussian_filter(image, sigma_px, mode="constant")
-    weight = ndimage.gaussian_filter(hit, sigma_px, mode="constant")
-    return blurred[v, u] / weight[v, u]
+def _smeared(depth: np.ndarray, u: np.ndarray, v: np.ndarray, width: int, height: int, sigma_px: float,
+             keep: float = np.inf) -> np.ndarray:
+    """Camera depth (n,) of the hits at pixels (u, v) smoothed over ``sigma_px`` among the hit pixels only:
+    a stereo camera's matching window straddles a depth edge, so the edge ramps from the near surface to
+    the far one over a few pixels; smooth surfaces barely move. ``keep`` infinite: one Gaussian blur
+    (normalized convolution); finite: passes of a 3x3 mean (variance 2/3 pixel^2 each, as many as make
+    ``sigma_px``) over the neighbours whose depth differs by less than ``keep`` times the squared depth
+    (a disparity step), so that larger steps stay sharp (an edge-preserving filter's)."""
+    image, hit = np.zeros((height, width)), np.zeros((height, width), dtype=bool)
+    image[v, u], hit[v, u] = depth, True
+    if not np.isfinite(keep):
+        blurred = ndimage.gaussian_filter(image, sigma_px, mode="constant")
+        weight = ndimage.gaussian_filter(hit.astype(float), sigma_px, mode="constant")
+        return blurred[v, u] / weight[v, u]
+    padded_hit = np.pad(hit, 1)
+    for _ in range(max(1, round(1.5 * sigma_px**2))):
+        padded = np.pad(image, 1)
+        total, count = np.zeros_like(image), np.zeros_like(image)
+        for di in (0, 1, 2):
+            for dj in (0, 1, 2):
+                neighbour = padded[di:di + height, dj:dj + width]
+                near = padded_hit[di:di + height, dj:dj + width] & hit & (
+                    (np.abs(neighbour - image) < keep * image**2) | (di == dj == 1))  # a pixel always counts itself
+                total += np.where(near, neighbour, 0.0)
+                count += near
+        image = np.where(hit, total / np.maximum(count, 1), 0.0)
+    return image[v, u]
 
 
 def scan_scene(
@@ -213,13 +234,15 @@ def scan_scene(
     noise_scale: float = 1.0,
     tail_noise: float = 0.0,
     edge_smear_px: float = 0.0,
+    edge_keep: float = np.inf,
     seed: int = 0,
     target_diagonal: float | None = None,
 ) -> ScanResult:
     """Scan several meshes at once (object ``i`` is labelled ``i``); see :func:`scan_mesh`."""
     if noise not in NOISE_MODELS:
         raise ValueError(f"'noise' must be one of {NOISE_MODELS}: {noise!r}")
-    for name, value in (("noise_scale", noise_scale), ("tail_noise", tail_noise), ("edge_smear_px", edge_smear_px)):
+    for name, value in (("noise_scale", noise_scale), ("tail_noise", tail_noise), ("edge_smear_px", edge_smear_px),
+                        ("edge_keep", edge_keep)):
         if not value >= 0:
             raise ValueError(f"'{name}' must be >= 0: {value}")
     if not np.isfinite(edge_smear_px):
@@ -280,7 +303,7 @@ def scan_scene(
     normals = np.where((np.einsum("ij,ij->i", normals, directions) > 0)[:, None], -normals, normals)
     depth = (points - eye) @ rotation[2]
     if edge_smear_px > 0:
-        along = _smeared(depth, u, v, width, height, edge_smear_px) / (directions @ rotation[2])
+        along = _smeared(depth, u, v, width, height, edge_smear_px, edge_keep) / (directions @ rotation[2])
         points = eye + along[:, None] * directions
 
     rng = np.random.default_rng(seed)
@@ -318,6 +341,7 @@ def scan_mesh(
     noise_scale: float = 1.0,
     tail_noise: float = 0.0,
     edge_smear_px: float = 0.0,
+    edge_keep: float = np.inf,
     seed: int = 0,
     target_diagonal: float | None = None,
 ) -> ScanResult:
@@ -366,9 +390,13 @@ def scan_mesh(
     tail_noise : float
         Offset reached with 10 % chance by ``"tail10"`` noise, model units.
     edge_smear_px : float
-        Before the noise, each hit moves along its ray to the depth of a Gaussian blur of this many
-        pixels over the hit pixels, so that depth edges ramp as a stereo camera's do (0: sharp;
-        ``STEREO_EDGE_SMEAR_PX`` matches the RealSense frames).
+        Before the noise, each hit moves along its ray to its depth smoothed over this many pixels
+        (a Gaussian's sigma) among the hit pixels, so that depth edges ramp as a stereo camera's do
+        (0: sharp).
+    edge_keep : float
+        Depth steps larger than this times the squared depth (model units; a disparity step) are not
+        smoothed across: an edge-preserving filter's. Infinite: every step ramps. ``STEREO_EDGE_SMEAR_PX``
+        and ``STEREO_EDGE_KEEP`` match the RealSense frames.
     seed : int
         Seed of the numpy generator; the same seed gives the same points.
     target_diagonal : float or None
@@ -394,8 +422,8 @@ def scan_mesh(
     return scan_scene([(vertices, faces)], width=width, height=height, focal_px=focal_px,
                       azimuth_deg=azimuth_deg, elevation_deg=elevation_deg, distance=distance,
                       extrinsic=extrinsic, table=table, table_size=table_size, noise=noise,
-                      noise_scale=noise_scale, tail_noise=tail_noise, edge_smear_px=edge_smear_px, seed=seed,
-                      target_diagonal=target_diagonal)
+                      noise_scale=noise_scale, tail_noise=tail_noise, edge_smear_px=edge_smear_px,
+                      edge_keep=edge_keep, seed=seed, target_diagonal=target_diagonal)
 
 
 def visible_mask(points_on_surface: np.ndarray, vertices: np.ndarray, faces: np.ndarray,

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import importlib
 import json
 import sys
@@ -135,24 +136,23 @@ def test_the_correlated_conditions_are_asked_for_and_scan_the_same_pixels(tiny, 
     assert report._conditions(stereo + rows) == ["correlated", "stereo"]
 
 
-def test_stereo_edges_is_stereo_with_the_depth_edges_ramped(tiny, tmp_path):
+def test_stereo_edges_is_stereo_with_the_depth_edges_smoothed(tiny, tmp_path):
     main = importlib.import_module("benchmarks.__main__")
     assert main.parser().parse_args(["--conditions", "stereo-edges"]).conditions == ["stereo-edges"]
-    assert cases.CONDITIONS["stereo-edges"] == {**cases.CONDITIONS["stereo"], "edge_smear_px": 1.5}
+    assert cases.CONDITIONS["stereo-edges"] == {**cases.CONDITIONS["stereo"], "edge_smear_px": 2.0, "edge_keep": 0.1}
     (box,) = [o for o in tiny.objects if o.name == "box"]
-    shares = {}
-    for case in cases.make_cases([box], views=(1,), conditions=("stereo", "stereo-edges")):  # on its table
-        with np.load(cases.prepare_case(case, str(tmp_path))["file"]) as data:
-            points, pixels = data["points"], data["pixels"]
-        # along the rows: runs of 8 hit pixels whose range changes by 4 cm, largest step / change
-        image = np.full(tuple(pixels.max(axis=0)[::-1] + 1), np.nan)
-        image[pixels[:, 1], pixels[:, 0]] = np.linalg.norm(points, axis=1)
-        runs = np.lib.stride_tricks.sliding_window_view(image, 8, axis=1).reshape(-1, 8)
-        runs = runs[~np.isnan(runs).any(axis=1)]
-        change = np.abs(runs[:, -1] - runs[:, 0])
-        runs, change = runs[change >= 0.04], change[change >= 0.04]
-        shares[case.condition] = float(np.median(np.abs(np.diff(runs, axis=1)).max(axis=1) / change))
-    assert shares["stereo"] > 0.8 and shares["stereo-edges"] < 0.4, shares  # 0.99, 0.26
+    stereo, edges = cases.make_cases([box], views=(1,), conditions=("stereo", "stereo-edges"))  # on its table
+    scans = {}
+    for case in (stereo, dataclasses.replace(edges, seed=stereo.seed)):  # the same noise draw
+        folder = tmp_path / case.condition
+        folder.mkdir()
+        with np.load(cases.prepare_case(case, str(folder))["file"]) as data:
+            scans[case.condition] = data["points"], data["pixels"]
+    (plain, pixels), (smoothed, same_pixels) = scans["stereo"], scans["stereo-edges"]
+    assert np.array_equal(pixels, same_pixels)
+    moved = np.abs(np.linalg.norm(smoothed, axis=1) - np.linalg.norm(plain, axis=1))
+    # where the box meets its table the depth steps a little and is smoothed over; most points stay put
+    assert moved.max() > 0.002 and np.median(moved) < 1e-4, (moved.max(), np.median(moved))
     assert report._conditions([{"condition": "stereo-edges"}, {"condition": "clean"}]) == ["clean", "stereo-edges"]
 
 

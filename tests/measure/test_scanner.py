@@ -232,3 +232,20 @@ def test_edge_smear_ramps_depth_edges_over_pixels_and_leaves_flat_surfaces_where
     for bad in (-1.0, np.inf, np.nan):
         with pytest.raises(ValueError, match="edge_smear_px"):
             scan_mesh(cube, CUBE_F, edge_smear_px=bad, **view)
+
+
+def test_edge_keep_smooths_across_small_depth_steps_only():
+    view = dict(width=320, height=240, focal_px=262.5, distance=1.0, elevation_deg=35.0, table=True)
+    cube = CUBE_V * 0.1
+    sharp = scan_mesh(cube, CUBE_F, **view)
+    # keep 0: no step is small enough, every hit stays where it was
+    assert np.allclose(scan_mesh(cube, CUBE_F, edge_smear_px=2.0, edge_keep=0.0, **view).points, sharp.points,
+                       rtol=0, atol=1e-12)
+    # the cube's edges against the table behind it step by more than 6 cm here
+    kept = np.median(_largest_step_shares(scan_mesh(cube, CUBE_F, edge_smear_px=2.0, edge_keep=0.01, **view), 320,
+                                          jump=0.06))
+    ramped = np.median(_largest_step_shares(scan_mesh(cube, CUBE_F, edge_smear_px=2.0, edge_keep=1.0, **view), 320,
+                                            jump=0.06))
+    assert kept > 0.8 and ramped < 0.4, (kept, ramped)
+    with pytest.raises(ValueError, match="edge_keep"):
+        scan_mesh(cube, CUBE_F, edge_smear_px=2.0, edge_keep=-1.0, **view)
