@@ -22,8 +22,8 @@ from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
-from symfilter.measure.scanner import (CORRELATION_PX, STEREO_CORRELATION_PX, STEREO_EDGE_SMEAR_PX, STEREO_WHITE_SHARE,
-                                       WHITE_SHARE)
+from symfilter.measure.scanner import (CORRELATION_PX, STEREO_CORRELATION_PX, STEREO_EDGE_KEEP, STEREO_EDGE_SMEAR_PX,
+                                       STEREO_WHITE_SHARE, WHITE_SHARE)
 
 from .cases import (AZIMUTH_DEG, CAMERA, CLASSES, CONDITIONS, DISTANCE_M, ELEVATION_DEG, GT_POINTS, HERE, RESCALED,
                     RESCALED_DIAGONAL, REPO, SPLIT, TABLE_VIEWS, Y_UP)
@@ -356,8 +356,9 @@ def _setup(result: Result) -> list[str]:
            "and the rest white" if "correlated" in conditions else "")
         + (f", and `stereo` = the same sigma, {1 - STEREO_WHITE_SHARE ** 2:.0%} of its variance smooth over "
            f"{STEREO_CORRELATION_PX:g} px, as on the RealSense frames" if "stereo" in conditions else "")
-        + (f", and `stereo-edges` = `stereo` whose depth edges ramp as the RealSense frames' do (each hit moved along "
-           f"its ray to a Gaussian blur of {STEREO_EDGE_SMEAR_PX:g} px over the hit pixels, before the noise)"
+        + (f", and `stereo-edges` = `stereo` whose small depth steps ramp as the RealSense frames' do (before the "
+           f"noise, each hit moved along its ray to its depth smoothed over {STEREO_EDGE_SMEAR_PX:g} px among the hit "
+           f"pixels within {STEREO_EDGE_KEEP:g} m of its depth at 1 m, a step that grows with the squared depth)"
            if "stereo-edges" in conditions else "")
         + "; noise and ground truth seeded by crc32 of the case id.",
         "* frame: everything (scan, mesh, ground truth) is in the camera frame: camera at the origin, x right, "

@@ -81,7 +81,10 @@ def _load(path: Path):
 @click.option("--tail-noise", type=click.FloatRange(min=0), default=0.0, show_default=True,
               help="tail10: offset reached or exceeded with 10% chance [model units].")
 @click.option("--edge-smear", type=click.FloatRange(min=0, max=50), default=0.0, show_default=True,
-              help="Ramp depth edges over this many pixels, as a stereo camera does (1.5: as the RealSense frames).")
+              help="Ramp depth edges over this many pixels, as a stereo camera does (2: as the RealSense frames).")
+@click.option("--edge-keep", type=click.FloatRange(min=0), default=None,
+              help="With --edge-smear: depth steps larger than this times the squared depth stay sharp, as behind "
+              "an edge-preserving filter (0.1: as the RealSense frames); default: every step ramps.")
 @click.option("--seed", type=click.IntRange(0, 2**32 - 1), default=0, show_default=True)
 @click.option("--target-diagonal", type=click.FloatRange(min=0, min_open=True), default=None,
               help="Rescale the mesh to this bbox diagonal first [model units].")
@@ -89,7 +92,7 @@ def _load(path: Path):
               help="Also write ground-truth surface samples of the (rescaled) mesh here.")
 @click.option("--gt-points", type=click.IntRange(1), default=16384, show_default=True)
 def scan(mesh, output, azimuth, elevation, distance, extrinsic, width, height, focal, table, noise,
-         noise_scale, tail_noise, edge_smear, seed, target_diagonal, gt, gt_points):
+         noise_scale, tail_noise, edge_smear, edge_keep, seed, target_diagonal, gt, gt_points):
     """Render a single-view depth scan of MESH with a virtual pinhole camera (default Kinect v1)."""
     from symfilter.measure import sample_surface, scan_mesh
     from symfilter.plugin import Cloud
@@ -114,7 +117,8 @@ def scan(mesh, output, azimuth, elevation, distance, extrinsic, width, height, f
         result = scan_mesh(source.points, source.faces, width=width, height=height, focal_px=focal,
                            azimuth_deg=azimuth, elevation_deg=elevation, distance=distance, extrinsic=matrix,
                            table=table, noise=noise, noise_scale=noise_scale, tail_noise=tail_noise,
-                           edge_smear_px=edge_smear, seed=seed, target_diagonal=target_diagonal)
+                           edge_smear_px=edge_smear, edge_keep=np.inf if edge_keep is None else edge_keep,
+                           seed=seed, target_diagonal=target_diagonal)
     except ValueError as error:
         _fail(f"{mesh}: {error}")
     except MemoryError:
