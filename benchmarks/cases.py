@@ -39,6 +39,8 @@ CONDITIONS = {"clean": dict(noise="none"), "noisy": dict(noise="kinect"), "corre
               "stereo": dict(noise="stereo-correlated"),
               "stereo-edges": dict(noise="stereo-correlated", edge_smear_px=STEREO_EDGE_SMEAR_PX,
                                    edge_keep=STEREO_EDGE_KEEP)}
+#: Conditions that draw the noise (and ground-truth samples) of another, so that the two differ in one thing
+SAME_NOISE_AS = {"stereo-edges": "stereo"}
 #: What a run scans unless told (``--conditions``): ``correlated`` and ``stereo`` are the same Kinect
 #: sigma, part of it smooth over the image as on real frames (measured on mOSD's Kinect frames and on the
 #: RealSense frames, see measure.scanner.CORRELATION_PX and STEREO_CORRELATION_PX); ``stereo-edges`` also
@@ -104,7 +106,7 @@ class Case:
 
     def key(self) -> str:
         """What the prepared file must have been made from (checked before a cache is reused)."""
-        return json.dumps({"format": CASE_FORMAT, **asdict(self)}, sort_keys=True)
+        return json.dumps({"format": CASE_FORMAT, "scan": CONDITIONS[self.condition], **asdict(self)}, sort_keys=True)
 
 
 def split_of(name: str) -> tuple[str, str]:
@@ -183,7 +185,8 @@ def make_cases(objects: Sequence[Obj], views: Sequence[int] = tuple(range(VIEWS)
             if twins and view in TABLE_VIEWS:
                 forms.append((f"v{view}-float", False))
             for condition in conditions:
-                seed = seed_of(f"{obj.name}__v{view}__{condition}")  # a twin shares its noise and samples
+                # a twin shares its noise and samples, and stereo-edges stereo's (only the smear differs)
+                seed = seed_of(f"{obj.name}__v{view}__{SAME_NOISE_AS.get(condition, condition)}")
                 for name, table in forms:
                     cases.append(Case(f"{obj.name}__{name}__{condition}", obj.name, obj.cls, obj.half, view, azimuth,
                                       elevation, distance, table, condition, obj.path, seed))

@@ -62,7 +62,7 @@ class ScanResult:
     normals : (n, 3) float — unit normals of the hit triangles, facing the camera (never noisy)
     object : (n,) int32 — index of the mesh hit (0 for :func:`scan_mesh`), -1 for the table
     pixels : (n, 2) int32 — ``(u, v)`` pixel of each point
-    depth : (n,) float — camera-frame z of the noise-free hit
+    depth : (n,) float — camera-frame z of the hit itself (before any edge smear and noise)
     camera_position : (3,) float
     extrinsic : (4, 4) float — world-to-camera transform
     intrinsic : (3, 3) float — pinhole matrix

@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import csv
-import dataclasses
 import importlib
 import json
 import sys
@@ -12,7 +11,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy import ndimage
 
 ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # dash installs an unrelated top-level ``benchmarks`` package
@@ -142,8 +140,9 @@ def test_stereo_edges_is_stereo_with_the_depth_edges_smoothed(tiny, tmp_path):
     assert cases.CONDITIONS["stereo-edges"] == {**cases.CONDITIONS["stereo"], "edge_smear_px": 2.0, "edge_keep": 0.1}
     (box,) = [o for o in tiny.objects if o.name == "box"]
     stereo, edges = cases.make_cases([box], views=(1,), conditions=("stereo", "stereo-edges"))  # on its table
+    assert edges.seed == stereo.seed and edges.key() != stereo.key()  # the same noise draw, not the same scan
     scans = {}
-    for case in (stereo, dataclasses.replace(edges, seed=stereo.seed)):  # the same noise draw
+    for case in (stereo, edges):
         folder = tmp_path / case.condition
         folder.mkdir()
         with np.load(cases.prepare_case(case, str(folder))["file"]) as data:
