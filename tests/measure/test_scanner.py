@@ -217,6 +217,12 @@ def test_edge_smear_ramps_depth_edges_over_pixels_and_leaves_flat_surfaces_where
     assert np.array_equal(sharp.points, scan_mesh(cube, CUBE_F, edge_smear_px=0.0, **view).points)
     rays = sharp.points - sharp.camera_position
     assert np.allclose(np.cross(smeared.points - sharp.points, rays), 0, atol=1e-9)  # along the rays only
+    z_sharp, z_smeared = (sharp.points - sharp.camera_position) @ sharp.extrinsic[2, :3], \
+        (smeared.points - sharp.camera_position) @ sharp.extrinsic[2, :3]
+    assert z_sharp.min() - 1e-12 <= z_smeared.min() and z_smeared.max() <= z_sharp.max() + 1e-12  # an average of hits
+    # the smear comes before the noise, which then moves every point as it would have without it
+    noisy = {s: scan_mesh(cube, CUBE_F, edge_smear_px=s, noise="stereo-correlated", seed=5, **view) for s in (0.0, 1.5)}
+    assert np.allclose(noisy[1.5].points - smeared.points, noisy[0.0].points - sharp.points, atol=1e-12)
     # 0.06 m in 8 pixels (3.8 mm each here) is steeper than the table, which slopes 1.4 mm per mm across
     sharp_steps = np.median(_largest_step_shares(sharp, 320, jump=0.06))
     smeared_steps = np.median(_largest_step_shares(smeared, 320, jump=0.06))
