@@ -81,7 +81,8 @@ def _load(path: Path):
 @click.option("--tail-noise", type=click.FloatRange(min=0), default=0.0, show_default=True,
               help="tail10: offset reached or exceeded with 10% chance [model units].")
 @click.option("--edge-smear", type=click.FloatRange(min=0, max=50), default=0.0, show_default=True,
-              help="Ramp depth edges over this many pixels, as a stereo camera does (2: as the RealSense frames).")
+              help="Smooth depth over this many pixels (a Gaussian sigma) so that edges ramp, as a stereo camera's do "
+              "(2: as the RealSense frames, with --edge-keep 0.1).")
 @click.option("--edge-keep", type=click.FloatRange(min=0), default=None,
               help="With --edge-smear: depth steps larger than this times the squared depth stay sharp, as behind "
               "an edge-preserving filter (0.1: as the RealSense frames); default: every step ramps.")
