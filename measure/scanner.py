@@ -203,17 +203,19 @@ def _smeared(depth: np.ndarray, u: np.ndarray, v: np.ndarray, width: int, height
         blurred = ndimage.gaussian_filter(image, sigma_px, mode="constant")
         weight = ndimage.gaussian_filter(hit.astype(float), sigma_px, mode="constant")
         return blurred[v, u] / weight[v, u]
+    # which of its 3x3 neighbours of a hit are hits too: the same in every pass
+    offsets = [(di, dj) for di in (0, 1, 2) for dj in (0, 1, 2)]
     padded_hit = np.pad(hit, 1)
+    both = {(di, dj): padded_hit[di:di + height, dj:dj + width] & hit for di, dj in offsets}
     for _ in range(max(1, round(1.5 * sigma_px**2))):
         padded = np.pad(image, 1)
+        step = keep * image**2
         total, count = np.zeros_like(image), np.zeros_like(image)
-        for di in (0, 1, 2):
-            for dj in (0, 1, 2):
-                neighbour = padded[di:di + height, dj:dj + width]
-                near = padded_hit[di:di + height, dj:dj + width] & hit & (
-                    (np.abs(neighbour - image) < keep * image**2) | (di == dj == 1))  # a pixel always counts itself
-                total += np.where(near, neighbour, 0.0)
-                count += near
+        for di, dj in offsets:
+            neighbour = padded[di:di + height, dj:dj + width]
+            near = both[di, dj] & ((np.abs(neighbour - image) < step) | (di == dj == 1))  # a pixel counts itself
+            total += np.where(near, neighbour, 0.0)
+            count += near
         image = np.where(hit, total / np.maximum(count, 1), 0.0)
     return image[v, u]
 
