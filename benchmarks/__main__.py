@@ -34,7 +34,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--conditions", nargs="+", choices=tuple(CONDITIONS), default=list(DEFAULT_CONDITIONS),
                    help="scan conditions (default: clean noisy); correlated: the Kinect noise, most of it smooth "
                         "over a few pixels, as real Kinect frames show it; stereo: smoother still, as the RealSense "
-                        "frames show it; stereo-edges: stereo whose depth edges ramp over a few pixels, as the "
+                        "frames show it; stereo-edges: stereo whose small depth steps ramp over a few pixels, as the "
                         "RealSense frames' do")
     p.add_argument("--jobs", type=int, default=2, help="worker processes per method (0: in this process)")
     p.add_argument("--out", type=Path, default=HERE / "out", help="output folder (default benchmarks/out)")

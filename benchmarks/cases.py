@@ -4,7 +4,7 @@
 Every case is one virtual Kinect v1 view (640x480, focal 525 px) of one mesh, clean or with the
 Kinect axial noise (``noisy``: independent per pixel; ``correlated`` and ``stereo``, asked for: mostly
 smooth over neighbouring pixels, as a Kinect's and a RealSense's noise are; ``stereo-edges``, asked for:
-``stereo`` with depth edges that ramp over a few pixels, as the RealSense frames' do), optionally standing on a
+``stereo`` whose small depth steps ramp over a few pixels, as the RealSense frames' do), optionally standing on a
 table. Everything a method or the evaluation sees is in the **camera frame** (camera at the origin,
 OpenCV axes: x right, y down, z forward). Every random draw is seeded by ``crc32`` of a name: the
 views by the object's name, the noise and the ground-truth samples by the case id.
@@ -44,7 +44,7 @@ SAME_NOISE_AS = {"stereo-edges": "stereo"}
 #: What a run scans unless told (``--conditions``): ``correlated`` and ``stereo`` are the same Kinect
 #: sigma, part of it smooth over the image as on real frames (measured on mOSD's Kinect frames and on the
 #: RealSense frames, see measure.scanner.CORRELATION_PX and STEREO_CORRELATION_PX); ``stereo-edges`` also
-#: ramps the depth edges as the RealSense frames do (measure.scanner.STEREO_EDGE_SMEAR_PX)
+#: ramps the small depth steps as the RealSense frames do (measure.scanner.STEREO_EDGE_SMEAR_PX, STEREO_EDGE_KEEP)
 DEFAULT_CONDITIONS = ("clean", "noisy")
 HALVES = ("reporting", "tuning")
 CLASSES = ("box", "round", "other", "control")

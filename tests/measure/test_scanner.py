@@ -208,9 +208,19 @@ def _largest_step_shares(scan, width: int, window: int = 8, jump: float = 0.04) 
     return np.abs(np.diff(runs, axis=1)).max(axis=1) / change
 
 
+#: a 10 cm cube on its table, 1 m away, in a 320x240 image: its edges against the table step by more than 6 cm
+EDGE_VIEW = dict(width=320, height=240, focal_px=262.5, distance=1.0, elevation_deg=35.0, table=True)
+SMALL_CUBE = CUBE_V * 0.1
+
+
+def _median_step_share(**smear) -> float:
+    """Median :func:`_largest_step_shares` of the small cube's scan with ``smear`` (0.06 m in 8 pixels of
+    3.8 mm each is steeper than its table, which slopes 1.4 mm per mm across)."""
+    return float(np.median(_largest_step_shares(scan_mesh(SMALL_CUBE, CUBE_F, **smear, **EDGE_VIEW), 320, jump=0.06)))
+
+
 def test_edge_smear_ramps_depth_edges_over_pixels_and_leaves_flat_surfaces_where_they_were():
-    view = dict(width=320, height=240, focal_px=262.5, distance=1.0, elevation_deg=35.0, table=True)
-    cube = CUBE_V * 0.1
+    view, cube = EDGE_VIEW, SMALL_CUBE
     sharp = scan_mesh(cube, CUBE_F, **view)
     smeared = scan_mesh(cube, CUBE_F, edge_smear_px=1.5, **view)
     assert np.array_equal(sharp.pixels, smeared.pixels)
@@ -223,9 +233,7 @@ def test_edge_smear_ramps_depth_edges_over_pixels_and_leaves_flat_surfaces_where
     # the smear comes before the noise, which then moves every point as it would have without it
     noisy = {s: scan_mesh(cube, CUBE_F, edge_smear_px=s, noise="stereo-correlated", seed=5, **view) for s in (0.0, 1.5)}
     assert np.allclose(noisy[1.5].points - smeared.points, noisy[0.0].points - sharp.points, atol=1e-12)
-    # 0.06 m in 8 pixels (3.8 mm each here) is steeper than the table, which slopes 1.4 mm per mm across
-    sharp_steps = np.median(_largest_step_shares(sharp, 320, jump=0.06))
-    smeared_steps = np.median(_largest_step_shares(smeared, 320, jump=0.06))
+    sharp_steps, smeared_steps = _median_step_share(), _median_step_share(edge_smear_px=1.5)
     assert sharp_steps > 0.8 and smeared_steps < 0.4, (sharp_steps, smeared_steps)  # 0.90, 0.27
     # 10 pixels clear of any edge (the cube, the table's own border against no hit) a point moves by less
     # than 0.1 mm (a plane's depth is not linear across the image; the Kinect sigma there is 1.5 mm)
@@ -241,17 +249,13 @@ def test_edge_smear_ramps_depth_edges_over_pixels_and_leaves_flat_surfaces_where
 
 
 def test_edge_keep_smooths_across_small_depth_steps_only():
-    view = dict(width=320, height=240, focal_px=262.5, distance=1.0, elevation_deg=35.0, table=True)
-    cube = CUBE_V * 0.1
-    sharp = scan_mesh(cube, CUBE_F, **view)
+    sharp = scan_mesh(SMALL_CUBE, CUBE_F, **EDGE_VIEW)
     # keep 0: no step is small enough, every hit stays where it was
-    assert np.allclose(scan_mesh(cube, CUBE_F, edge_smear_px=2.0, edge_keep=0.0, **view).points, sharp.points,
-                       rtol=0, atol=1e-12)
-    # the cube's edges against the table behind it step by more than 6 cm here
-    kept = np.median(_largest_step_shares(scan_mesh(cube, CUBE_F, edge_smear_px=2.0, edge_keep=0.01, **view), 320,
-                                          jump=0.06))
-    ramped = np.median(_largest_step_shares(scan_mesh(cube, CUBE_F, edge_smear_px=2.0, edge_keep=1.0, **view), 320,
-                                            jump=0.06))
+    assert np.allclose(scan_mesh(SMALL_CUBE, CUBE_F, edge_smear_px=2.0, edge_keep=0.0, **EDGE_VIEW).points,
+                       sharp.points, rtol=0, atol=1e-12)
+    # the cube's edges against the table behind it step by more than 6 cm
+    kept = _median_step_share(edge_smear_px=2.0, edge_keep=0.01)
+    ramped = _median_step_share(edge_smear_px=2.0, edge_keep=1.0)
     assert kept > 0.8 and ramped < 0.4, (kept, ramped)
     with pytest.raises(ValueError, match="edge_keep"):
-        scan_mesh(cube, CUBE_F, edge_smear_px=2.0, edge_keep=-1.0, **view)
+        scan_mesh(SMALL_CUBE, CUBE_F, edge_smear_px=2.0, edge_keep=-1.0, **EDGE_VIEW)
