@@ -612,13 +612,43 @@ class _SignalGuard:
         return False
 
 
+#: Worker log folders in the temporary directory: ``symfilter-logs-PID-RANDOM``, PID the process that made it.
+LOGS_PREFIX = "symfilter-logs-"
+
+
+def worker_logs_dir() -> Path:
+    """A new folder for the worker logs of this process, after removing those of processes that are gone
+    (a batch killed with SIGKILL never reaches its cleanup)."""
+    remove_stale_logs()
+    return Path(tempfile.mkdtemp(prefix=f"{LOGS_PREFIX}{os.getpid()}-"))
+
+
+def remove_stale_logs(root: str | os.PathLike | None = None) -> list[Path]:
+    """Remove our log folders in ``root`` (the temporary directory) whose process no longer runs; returns them."""
+    removed = []
+    for folder in Path(root or tempfile.gettempdir()).glob(f"{LOGS_PREFIX}*-*"):
+        pid = folder.name[len(LOGS_PREFIX):].split("-", 1)[0]
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            if folder.stat().st_uid != os.getuid():
+                continue
+            os.kill(int(pid), 0)
+        except ProcessLookupError:  # gone: its folder is stale
+            shutil.rmtree(folder, ignore_errors=True)
+            removed.append(folder)
+        except OSError:  # another user's process, or the folder vanished meanwhile
+            continue
+    return removed
+
+
 class WorkerPool:
     """Idle workers kept from one call of :func:`_run_in_workers` to the next with the same chain,
     folder and options (a dask worker's scans), so each scan does not start a process of its own."""
 
     def __init__(self):
         self.workers: list[_Worker] = []
-        self.logs = Path(tempfile.mkdtemp(prefix="symfilter-logs-"))
+        self.logs = worker_logs_dir()
 
     def close(self) -> None:
         for worker in self.workers:
@@ -646,7 +676,7 @@ def _run_in_workers(chain: Chain, todo: list[_Job], stage_root: Path, *, jobs: i
     ``preload``: more modules for a forkserver not started yet (:func:`_context`); ``pool``: start
     from its idle workers and leave the idle ones there (it must always get the same arguments)."""
     ctx = _context(preload)
-    logs = Path(tempfile.mkdtemp(prefix="symfilter-logs-")) if pool is None else pool.logs
+    logs = worker_logs_dir() if pool is None else pool.logs
     args = (chain.to_mlx(), chain.source, os.getcwd() if cwd is None else cwd, options)
     pending, workers, busy = deque(todo), [] if pool is None else pool.workers, {}
     for worker in [w for w in workers if not w.running()]:  # died while idle

@@ -22,7 +22,8 @@ from click.testing import CliRunner
 
 from symfilter.cli import main
 from symfilter.plugin import Cloud
-from symfilter.plugin.batch import STAGING_PREFIX, WORKER_NAME, OutputCollision, output_stems
+from symfilter.plugin.batch import (LOGS_PREFIX, STAGING_PREFIX, WORKER_NAME, OutputCollision, output_stems,
+                                    remove_stale_logs)
 from symfilter.plugin.io import ply_bytes, save_ply
 from symfilter.plugin.html_report import FAILURES_FILE
 
@@ -295,9 +296,24 @@ def test_workers_die_with_a_killed_batch_and_the_next_run_sweeps_its_staging(tmp
     batch.finish()
     _wait_for(lambda: _gone(helpers), "orphaned workers to exit", 10)
     assert [p.name for p in out.iterdir() if p.name.startswith(STAGING_PREFIX)]  # nobody could clean up
+    logs = list(Path(tempfile.gettempdir()).glob(f"{LOGS_PREFIX}{batch.process.pid}-*"))
+    assert len(logs) == 1  # nor remove its workers' logs
     result = _run("run", str(_chain(tmp_path, VOXELIZE, "v.mlx")), str(tmp_path / "s0.ply"), "-o", str(out))
     assert result.exit_code == 0
     assert _assert_whole_sets(out) == {"s0"}
+    assert not logs[0].exists()
+
+
+def test_only_the_log_folders_of_processes_that_are_gone_are_removed(tmp_path):
+    ended = subprocess.Popen([sys.executable, "-c", "pass"])
+    ended.wait()
+    folders = {name: tmp_path / f"{LOGS_PREFIX}{name}" for name in
+               (f"{ended.pid}-abc", f"{os.getpid()}-def", f"{os.getppid()}-ghi", "xyz_12", "12x-jkl")}
+    for folder in folders.values():
+        folder.mkdir()
+        (folder / "worker-1.log").write_text("log")
+    assert remove_stale_logs(tmp_path) == [folders[f"{ended.pid}-abc"]]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(f.name for n, f in folders.items() if n != f"{ended.pid}-abc")
 
 
 def test_workers_that_cannot_start_fail_the_scans_instead_of_hanging(tmp_path):
