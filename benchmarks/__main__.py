@@ -1,5 +1,6 @@
 # SPDX-License-Identifier: BSD-3-Clause
-"""``python -m benchmarks [--quick] [--half H] [--methods M ...] [--objects O ...] [--chain NAME=a.mlx[,b.mlx]] [--no-page]``."""
+"""``python -m benchmarks [--quick] [--half H] [--methods M ...] [--objects O ...] [--chain NAME=a.mlx[,b.mlx]]
+[--oracle-chain NAME=a.mlx[,b.mlx]] [--no-page]``."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from pathlib import Path
 from typing import Sequence
 
 from .cases import CONDITIONS, DEFAULT_CONDITIONS, HERE, object_names
-from .methods import chain_method
+from .methods import chain_method, oracle_chain_method
 from .page import write_worst_page
 from .report import write_outputs
 from .runner import Config, run_benchmark
@@ -28,6 +29,10 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--chain", action="append", default=[], metavar="NAME=path.mlx[,table.mlx]",
                    help="also run a filter script, with or without --methods; with two files, the second runs on the "
                         "table cases (repeatable)")
+    p.add_argument("--oracle-chain", action="append", default=[], metavar="NAME=path.mlx[,table.mlx]",
+                   help="as --chain, but on the table cases the table chain's steps after its separate step run on "
+                        "the scanner's object points with the true table's plane: the completion alone, as if "
+                        "separate were perfect (repeatable)")
     p.add_argument("--table-twins", dest="twins", action="store_true",
                    help="also scan every table view from the same pose without its table (the object-only form "
                         "of the same view), and compare the two forms pair by pair")
@@ -55,7 +60,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.jobs < 0:
         p.error(f"--jobs must be >= 0: {args.jobs}")
     try:
-        chains = [chain_method(spec) for spec in args.chain]
+        chains = [chain_method(spec) for spec in args.chain] + [oracle_chain_method(s) for s in args.oracle_chain]
     except (ValueError, OSError) as error:
         p.error(str(error))
     half = args.half or ("tuning" if args.quick else "both")

@@ -28,6 +28,8 @@ BOHG_SAMPLES = 500
 BOHG_TOLERANCE = 0.01
 BOHG_CELL_PX = 2
 
+#: the chain step the ``oracle-chain`` methods replace by the scanner's labels
+SEPARATE = "separate"
 BUILTIN = ("input", "convex-hull", "poisson", "thesis", "bohg-grid")
 DEFAULT_METHODS = ("input", "convex-hull", "poisson", "thesis", "bohg-grid", "symfilter")
 
@@ -110,6 +112,24 @@ def chain_method(spec: str) -> Method:
     return Method(name, "chain", (resolved[0], resolved[-1]))
 
 
+def oracle_chain_method(spec: str) -> Method:
+    """``NAME=table.mlx`` or ``NAME=alone.mlx,table.mlx`` as :func:`chain_method`, but on table cases the
+    table chain's steps after its first ``separate`` run on the scanner's object points, with the true
+    table's plane as the support: what the completion gives when the separation is perfect.
+
+    Raises
+    ------
+    ValueError
+        As :func:`chain_method`, and when the table chain has no ``separate`` step.
+    """
+    from symfilter.plugin.mlx import read_mlx
+
+    method = chain_method(spec)
+    if SEPARATE not in [step.name for step in read_mlx(method.chains[1]).steps]:
+        raise ValueError(f"--oracle-chain {method.name}: {method.chains[1]} has no {SEPARATE} step to stand in for")
+    return Method(method.name, "oracle-chain", method.chains)
+
+
 def run_method(method: Method, data: MethodInput) -> Prediction:
     """Run one method on one case."""
     return KINDS[method.kind](method, data)
@@ -146,6 +166,15 @@ def method_chain(method: Method, data: MethodInput) -> Prediction:
     return _chain(chain, data.points, data.case)
 
 
+def method_oracle_chain(method: Method, data: MethodInput) -> Prediction:
+    if not data.case.table:
+        return _chain(method.chains[0], data.points, data.case)
+    table = data.points[data.labels == -1]
+    normal = support_normal(table)
+    plane = [*normal.tolist(), float(-normal @ table.mean(axis=0))]
+    return _chain(method.chains[1], data.object_points, data.case, after=SEPARATE, meta={"support_plane": plane})
+
+
 def method_thesis(method: Method, data: MethodInput) -> Prediction:
     """The thesis chain at its own scale: the object's points scaled about the camera to a 2.5 diagonal.
 
@@ -169,7 +198,7 @@ def method_bohg_grid(method: Method, data: MethodInput) -> Prediction:
 
 KINDS: dict[str, Callable[[Method, MethodInput], Prediction]] = {
     "input": method_input, "convex-hull": method_convex_hull, "poisson": method_poisson, "thesis": method_thesis,
-    "bohg-grid": method_bohg_grid, "chain": method_chain}
+    "bohg-grid": method_bohg_grid, "chain": method_chain, "oracle-chain": method_oracle_chain}
 
 
 # --- chains ------------------------------------------------------------------------------------
@@ -182,15 +211,25 @@ def kinect_intrinsic() -> np.ndarray:
     return np.array([[f, 0.0, w / 2], [0.0, f, h / 2], [0.0, 0.0, 1.0]])
 
 
-def _chain(path: str, points: np.ndarray, case: Case, unscale: float = 1.0) -> Prediction:
+def _chain(path: str, points: np.ndarray, case: Case, unscale: float = 1.0, after: str | None = None,
+           meta: dict | None = None) -> Prediction:
+    """Run the chain at ``path`` on ``points`` (only its steps after the first ``after`` step when given),
+    with the camera's ``meta`` and any given."""
+    from dataclasses import replace
+
     from symfilter.plugin.cloud import Cloud
     from symfilter.plugin.engine import Engine
     from symfilter.plugin.mlx import read_mlx
 
-    if path not in _ENGINES:
-        _ENGINES[path] = Engine(read_mlx(path))
-    meta = {"camera": {"extrinsic": np.eye(4).tolist(), "intrinsic": kinect_intrinsic().tolist()}}
-    run = _ENGINES[path].run(Cloud(points, name=case.object, viewpoint=np.zeros(3), meta=meta))
+    key = (path, after)
+    if key not in _ENGINES:
+        chain = read_mlx(path)
+        if after is not None:
+            first = [step.name for step in chain.steps].index(after)
+            chain = replace(chain, steps=chain.steps[first + 1:])
+        _ENGINES[key] = Engine(chain)
+    meta = {"camera": {"extrinsic": np.eye(4).tolist(), "intrinsic": kinect_intrinsic().tolist()}, **(meta or {})}
+    run = _ENGINES[key].run(Cloud(points, name=case.object, viewpoint=np.zeros(3), meta=meta))
     result, entries = run.result(), run.reports
     keep = result.attrs["object"] >= 0 if "object" in result.attrs else np.ones(len(result), dtype=bool)
     faces = None

@@ -295,6 +295,11 @@ def describe_method(method: Method) -> str:
                 "+ their mirror images minus the violating ones. Up = the normal of a least-squares plane "
                 "through the table points (oracle split) on table cases, the camera's up (-y) otherwise — so "
                 "on cases without a table its planes are tilted by the camera's elevation")
+    if method.kind == "oracle-chain":
+        return (f"`{method.name}`: `{_relative(method.chains[0])}` on cases without a table; on cases with one, the "
+                f"steps of `{_relative(method.chains[1])}` after its `separate`, on the object's points (oracle "
+                "segmentation) with the support plane of a least-squares fit to the table points: the completion "
+                "alone, as if `separate` were perfect")
     files = sorted(set(method.chains))
     if len(files) == 1:
         return f"`{method.name}`: `{_relative(files[0])}` on the whole scan"
