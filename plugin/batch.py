@@ -20,6 +20,7 @@ import resource
 import secrets
 import shutil
 import signal
+import stat
 import sys
 import tempfile
 import threading
@@ -624,21 +625,21 @@ def worker_logs_dir() -> Path:
 
 
 def remove_stale_logs(root: str | os.PathLike | None = None) -> list[Path]:
-    """Remove our log folders in ``root`` (the temporary directory) whose process no longer runs; returns them."""
+    """Remove our log folders in ``root`` (the temporary directory) whose process no longer runs; returns them.
+    Only real folders named ``LOGS_PREFIX`` + PID + ``-`` and owned by this user are touched."""
     removed = []
     for folder in Path(root or tempfile.gettempdir()).glob(f"{LOGS_PREFIX}*-*"):
-        pid = folder.name[len(LOGS_PREFIX):].split("-", 1)[0]
-        if not pid.isdigit() or int(pid) == os.getpid():
-            continue
+        match = re.match(re.escape(LOGS_PREFIX) + r"(\d{1,10})-", folder.name, re.ASCII)
         try:
-            if folder.stat().st_uid != os.getuid():
+            info = folder.lstat()
+            if (match is None or not stat.S_ISDIR(info.st_mode) or info.st_uid != os.getuid()
+                    or int(match.group(1)) == os.getpid() or _alive(int(match.group(1)))):
                 continue
-            os.kill(int(pid), 0)
-        except ProcessLookupError:  # gone: its folder is stale
-            shutil.rmtree(folder, ignore_errors=True)
-            removed.append(folder)
-        except OSError:  # another user's process, or the folder vanished meanwhile
+        except (OSError, OverflowError):  # vanished meanwhile, or a pid the system cannot hold
             continue
+        shutil.rmtree(folder, ignore_errors=True)
+        if not folder.exists():
+            removed.append(folder)
     return removed
 
 

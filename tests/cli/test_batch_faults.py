@@ -308,12 +308,25 @@ def test_only_the_log_folders_of_processes_that_are_gone_are_removed(tmp_path):
     ended = subprocess.Popen([sys.executable, "-c", "pass"])
     ended.wait()
     folders = {name: tmp_path / f"{LOGS_PREFIX}{name}" for name in
-               (f"{ended.pid}-abc", f"{os.getpid()}-def", f"{os.getppid()}-ghi", "xyz_12", "12x-jkl")}
+               (f"{ended.pid}-abc", f"{os.getpid()}-def", f"{os.getppid()}-ghi", "xyz_12", "12x-jkl", "²-mno",
+                "9" * 30 + "-pqr")}
     for folder in folders.values():
         folder.mkdir()
         (folder / "worker-1.log").write_text("log")
+    target = tmp_path / "elsewhere"
+    target.mkdir()
+    (tmp_path / f"{LOGS_PREFIX}{ended.pid}-link").symlink_to(target)  # a link is not our folder
+    (tmp_path / f"{LOGS_PREFIX}{ended.pid}-file").write_text("not a folder")
+    others = []
+    if os.geteuid() == 0:  # as root a folder can be given to another user: not ours, so kept
+        others = [tmp_path / f"{LOGS_PREFIX}{ended.pid}-nobody"]
+        others[0].mkdir()
+        os.chown(others[0], 65534, 65534)
     assert remove_stale_logs(tmp_path) == [folders[f"{ended.pid}-abc"]]
-    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(f.name for n, f in folders.items() if n != f"{ended.pid}-abc")
+    kept = sorted(f.name for n, f in folders.items() if n != f"{ended.pid}-abc")
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        [*kept, "elsewhere", f"{LOGS_PREFIX}{ended.pid}-link", f"{LOGS_PREFIX}{ended.pid}-file", *(o.name for o in others)])
+    assert target.is_dir()
 
 
 def test_workers_that_cannot_start_fail_the_scans_instead_of_hanging(tmp_path):
