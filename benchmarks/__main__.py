@@ -31,7 +31,7 @@ def parser() -> argparse.ArgumentParser:
                         "table cases (repeatable)")
     p.add_argument("--oracle-chain", action="append", default=[], metavar="NAME=path.mlx[,table.mlx]",
                    help="as --chain, but on the table cases the table chain's steps after its separate step run on "
-                        "the scanner's object points with the true table's plane: the completion alone, as if "
+                        "the scanner's object points with the scanner's table plane: the completion alone, as if "
                         "separate were perfect (repeatable)")
     p.add_argument("--table-twins", dest="twins", action="store_true",
                    help="also scan every table view from the same pose without its table (the object-only form "

@@ -210,6 +210,14 @@ def load_object(name: str, path: str) -> tuple[np.ndarray, np.ndarray]:
     return vertices, np.asarray(cloud.faces, dtype=np.int64)
 
 
+def table_plane(vertices: np.ndarray, extrinsic: np.ndarray) -> np.ndarray:
+    """(4,) the scanner's table ``[a, b, c, d]`` (``n·x + d = 0``) in the camera frame, from the object's
+    (k, 3) camera-frame ``vertices`` and the (4, 4) world-to-camera ``extrinsic``: the table lies at the
+    object's lowest world z, its unit normal is the world's up (towards the camera, as ``separate`` has it)."""
+    up = extrinsic[:3, 2] / np.linalg.norm(extrinsic[:3, 2])
+    return np.r_[up, -float((vertices @ up).min())]
+
+
 def to_camera(points: np.ndarray, extrinsic: np.ndarray) -> np.ndarray:
     """(n, 3) world points in the camera frame of a (4, 4) world-to-camera ``extrinsic``."""
     return points @ extrinsic[:3, :3].T + extrinsic[:3, 3]

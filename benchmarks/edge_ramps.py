@@ -38,7 +38,7 @@ def realsense_frames(data: Path = SHARED_SCANS) -> list[tuple[str, np.ndarray, f
 
     folder = data / "rgbd-realsense"
     intrinsics = read_intrinsics(folder / "camera_params.json")
-    scale = float(intrinsics.get("depth_scale") or 1000.0)
+    scale = float(intrinsics["depth_scale"])
     return [(f"RealSense {path.name[:-len('-depth.png')]}",
              np.asarray(o3d.io.read_image(str(path)), dtype=np.float64) / scale, float(intrinsics["fx"]))
             for path in sorted(folder.glob("*-depth.png"))]
@@ -65,7 +65,7 @@ def scene_depth(meshes_dir: Path = SHARED_MESHES, *, smeared: bool = False) -> n
     meshes = []
     for name, (dx, dy) in SCENE:
         mesh = o3d.io.read_triangle_mesh(str(meshes_dir / f"{name}.ply"))
-        vertices = np.asarray(mesh.vertices) - [-dx, -dy, 0.0]
+        vertices = np.asarray(mesh.vertices) + [dx, dy, 0.0]
         vertices[:, 2] -= vertices[:, 2].min()
         meshes.append((vertices, np.asarray(mesh.triangles)))
     scan = scan_scene(meshes, table=True, distance=1.0, elevation_deg=40.0,

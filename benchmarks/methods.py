@@ -53,12 +53,15 @@ class MethodInput:
     labels : (n,) int32 — 0 object, -1 table: an oracle, for the built-in baselines only
     viewpoint : (3,) float — the camera, (0, 0, 0)
     case : Case
+    table_plane : (4,) float or None — the scanner's table ``[a, b, c, d]`` on table cases (an oracle,
+        for ``oracle-chain``; see :func:`~benchmarks.cases.table_plane`)
     """
 
     points: np.ndarray
     labels: np.ndarray
     viewpoint: np.ndarray
     case: Case
+    table_plane: np.ndarray | None = None
 
     @property
     def object_points(self) -> np.ndarray:
@@ -114,19 +117,23 @@ def chain_method(spec: str) -> Method:
 
 def oracle_chain_method(spec: str) -> Method:
     """``NAME=table.mlx`` or ``NAME=alone.mlx,table.mlx`` as :func:`chain_method`, but on table cases the
-    table chain's steps after its first ``separate`` run on the scanner's object points, with the true
-    table's plane as the support: what the completion gives when the separation is perfect.
+    table chain's steps after its ``separate`` (its first step) run on the scanner's object points, with
+    the scanner's table plane as the support: what the completion gives when the separation is perfect.
 
     Raises
     ------
     ValueError
-        As :func:`chain_method`, and when the table chain has no ``separate`` step.
+        As :func:`chain_method`, and when the table chain does not start with ``separate``.
     """
     from symfilter.plugin.mlx import read_mlx
 
     method = chain_method(spec)
-    if SEPARATE not in [step.name for step in read_mlx(method.chains[1]).steps]:
+    names = [step.name for step in read_mlx(method.chains[1]).steps]
+    if SEPARATE not in names:
         raise ValueError(f"--oracle-chain {method.name}: {method.chains[1]} has no {SEPARATE} step to stand in for")
+    if names[0] != SEPARATE:
+        raise ValueError(f"--oracle-chain {method.name}: {method.chains[1]} has steps before {SEPARATE}, which "
+                         "the scanner's labels cannot stand in for")
     return Method(method.name, "oracle-chain", method.chains)
 
 
@@ -167,12 +174,14 @@ def method_chain(method: Method, data: MethodInput) -> Prediction:
 
 
 def method_oracle_chain(method: Method, data: MethodInput) -> Prediction:
+    """The alone chain on cases without a table; on table cases the table chain's steps after ``separate``
+    on the object's points, with the scanner's table plane as ``meta["support_plane"]``."""
     if not data.case.table:
         return _chain(method.chains[0], data.points, data.case)
-    table = data.points[data.labels == -1]
-    normal = support_normal(table)
-    plane = [*normal.tolist(), float(-normal @ table.mean(axis=0))]
-    return _chain(method.chains[1], data.object_points, data.case, after=SEPARATE, meta={"support_plane": plane})
+    if data.table_plane is None:
+        raise ValueError("oracle-chain needs the scanner's table plane (MethodInput.table_plane)")
+    return _chain(method.chains[1], data.object_points, data.case, after=SEPARATE,
+                  meta={"support_plane": np.asarray(data.table_plane, dtype=np.float64).tolist()})
 
 
 def method_thesis(method: Method, data: MethodInput) -> Prediction:
@@ -202,7 +211,7 @@ KINDS: dict[str, Callable[[Method, MethodInput], Prediction]] = {
 
 
 # --- chains ------------------------------------------------------------------------------------
-_ENGINES: dict[str, Any] = {}
+_ENGINES: dict[tuple[str, str | None], Any] = {}
 
 
 def kinect_intrinsic() -> np.ndarray:

@@ -298,8 +298,8 @@ def describe_method(method: Method) -> str:
     if method.kind == "oracle-chain":
         return (f"`{method.name}`: `{_relative(method.chains[0])}` on cases without a table; on cases with one, the "
                 f"steps of `{_relative(method.chains[1])}` after its `separate`, on the object's points (oracle "
-                "segmentation) with the support plane of a least-squares fit to the table points: the completion "
-                "alone, as if `separate` were perfect")
+                "segmentation) with the scanner's table plane as the support: the completion alone, as if "
+                "`separate` were perfect")
     files = sorted(set(method.chains))
     if len(files) == 1:
         return f"`{method.name}`: `{_relative(files[0])}` on the whole scan"

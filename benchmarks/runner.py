@@ -23,7 +23,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from .cases import (DEFAULT_CONDITIONS, HERE, SHARED_MESHES, VIEWS, Case, Obj, find_objects, make_cases,
-                    prepare_case)
+                    prepare_case, table_plane)
 from .methods import Method, MethodInput, Prediction, default_methods, run_method
 
 TAU = 0.01
@@ -130,7 +130,7 @@ def _one_line(error: BaseException) -> str:
 
 def _load(facts: dict[str, Any]) -> dict[str, np.ndarray]:
     with np.load(facts["file"]) as stored:
-        return {k: stored[k] for k in ("points", "labels", "vertices", "faces", "gt", "visible")}
+        return {k: stored[k] for k in ("points", "labels", "vertices", "faces", "gt", "visible", "extrinsic")}
 
 
 def run_job(method: Method, case: Case, facts: dict[str, Any]) -> dict[str, Any]:
@@ -139,7 +139,8 @@ def run_job(method: Method, case: Case, facts: dict[str, Any]) -> dict[str, Any]
     status = "ok"
     start = time.perf_counter()
     try:
-        prediction = run_method(method, MethodInput(data["points"], data["labels"], np.zeros(3), case))
+        plane = table_plane(data["vertices"], data["extrinsic"]) if case.table else None
+        prediction = run_method(method, MethodInput(data["points"], data["labels"], np.zeros(3), case, plane))
         points = np.asarray(prediction.points, dtype=np.float64).reshape(-1, 3)
         if not np.isfinite(points).all():
             raise ValueError("the prediction has non-finite points")

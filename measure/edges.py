@@ -47,8 +47,9 @@ def flanked_ramp_share(depth: np.ndarray, focal_px: float, run: int = 10, flank:
                        step_share: float = 0.3) -> tuple[float, int]:
     """Share of the depth steps that ramp, and how many steps there are, along rows and columns.
 
-    A step is a run of ``run`` pixels whose depth changes by ``change_widths`` pixel widths (depth /
-    ``focal_px``, at the run's far end) between two flanks of ``flank`` pixels, each flatter than
+    A step is a run of ``run`` pixel-to-pixel steps (``run + 1`` pixels) whose depth changes by
+    ``change_widths`` pixel widths (depth / ``focal_px``, at the run's far end; one focal length for rows
+    and columns) between two flanks of ``flank`` steps on either side, each flatter than
     ``flatness`` of the run's mean slope: a table seen at a grazing angle has an even slope and no
     flat flanks, so unlike :func:`ramp_shares_by_change` this does not count it. Share 0.0 without steps.
     """

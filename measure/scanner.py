@@ -44,10 +44,11 @@ SMOOTH_NOISE = {"kinect-correlated": (CORRELATION_PX, WHITE_SHARE),
                 "stereo-correlated": (STEREO_CORRELATION_PX, STEREO_WHITE_SHARE)}
 #: ``edge_smear_px`` and ``edge_keep`` that make depth edges ramp as on the RealSense frames. Over the
 #: rows of a frame, the runs of 8 pixels whose depth changes by 40-60 / 60-100 / 100-200 / 200-400 mm
-#: ramp (largest single step under 0.3 of the change) in 0.58-0.75 / 0.60-0.75 / 0.15-0.49 / 0.02-0.25
-#: of the cases on the four frames, 0.67 / 0.80 / 0.21 / 0.00 with these on a table scene at 1 m, and
-#: 0.00-0.01 on mOSD's Kinect frames and on scans without smear: small steps ramp, large ones stay sharp,
-#: as behind an edge-preserving filter (librealsense's spatial filter smooths across small steps only)
+#: ramp (largest single step under 0.3 of the change) in 0.59-0.74 / 0.55-0.76 / 0.16-0.48 / 0.02-0.25
+#: of the cases on the four frames, 0.64 / 0.81 / 0.22 / 0.00 with these on a table scene at 1 m, and
+#: 0.00 on mOSD's Kinect frames and on scans without smear (``python -m benchmarks.edge_ramps``): small
+#: steps ramp, large ones stay sharp, as behind an edge-preserving filter (librealsense's spatial filter
+#: smooths across small steps only)
 STEREO_EDGE_SMEAR_PX = 2.0
 STEREO_EDGE_KEEP = 0.10
 

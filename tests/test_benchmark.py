@@ -165,27 +165,32 @@ def test_a_failing_method_is_a_result(tiny):
 
 
 def test_oracle_chain_completes_the_scanners_object_points_on_the_true_table(tiny, tmp_path):
-    table_chain = str(ROOT / "samples" / "chains" / "tabletop-complete.mlx")
-    oracle = methods.oracle_chain_method(f"oracle={ROOT / 'samples' / 'chains' / 'symfilter.mlx'},{table_chain}")
-    assert oracle.kind == "oracle-chain" and oracle.chains[1] == table_chain
+    alone, table_chain = (str(ROOT / "samples" / "chains" / name) for name in ("symfilter.mlx", "tabletop-complete.mlx"))
+    oracle = methods.oracle_chain_method(f"oracle={alone},{table_chain}")
+    assert oracle.kind == "oracle-chain" and oracle.chains == (alone, table_chain)
     (box,) = [o for o in tiny.objects if o.name == "box"]
     standing = cases.make_cases([box], views=(1,), conditions=("clean",))[0]
     facts = cases.prepare_case(standing, str(tmp_path))
     with np.load(facts["file"]) as data:
         points, labels = data["points"], data["labels"]
-    prediction = methods.run_method(oracle, methods.MethodInput(points, labels, np.zeros(3), standing))
+        plane = cases.table_plane(data["vertices"], data["extrinsic"])
+    assert np.abs(points[labels == -1] @ plane[:3] + plane[3]).max() < 1e-9 and plane[3] > 0  # faces the camera
+    given = methods.MethodInput(points, labels, np.zeros(3), standing, plane)
+    whole = methods.run_method(methods.chain_method(f"whole={alone},{table_chain}"), given)  # the same file first
+    prediction = methods.run_method(oracle, given)
+    assert [name for name, _ in whole.stages] == ["1. separate", "2. symmetry-complete"]
+    assert [name for name, _ in prediction.stages] == ["1. symmetry-complete"]
     found = prediction.points
     # the observed part is exactly the scanner's object points: no table point, none of the object lost
     assert np.array_equal(np.unique(found[:int((labels == 0).sum())], axis=0), np.unique(points[labels == 0], axis=0))
     assert len(found) > 1.5 * int((labels == 0).sum()) and prediction.synthesized > 0
-    assert [name for name, _ in prediction.stages] == ["1. symmetry-complete"]
-    # the unseen bottom is closed on the true table's plane
-    table = points[labels == -1]
-    normal = methods.support_normal(table)
-    height = (found - table.mean(axis=0)) @ normal
-    assert np.count_nonzero(np.abs(height) < 1e-6) > 20  # the footprint (none without a support plane)
+    # the unseen bottom is closed on the scanner's table, under the object (none without a support plane)
+    height = found @ plane[:3] + plane[3]
+    assert np.count_nonzero(np.abs(height) < 1e-6) > 20 and np.median(height) > 0.01
+    with pytest.raises(ValueError, match="table plane"):
+        methods.run_method(oracle, methods.MethodInput(points, labels, np.zeros(3), standing))
     with pytest.raises(ValueError, match="no separate step"):
-        methods.oracle_chain_method(f"alone={ROOT / 'samples' / 'chains' / 'symfilter.mlx'}")
+        methods.oracle_chain_method(f"alone={alone}")
 
 
 def test_report_tables(tiny, tmp_path):

@@ -49,3 +49,20 @@ def test_holes_cut_runs_and_bad_input_is_refused():
         ramp_shares_by_change(np.zeros((2, 3, 4)))
     with pytest.raises(ValueError, match="focal_px"):
         flanked_ramp_share(box_on_table(), 0.0)
+
+
+def test_a_step_counts_in_pixel_widths_along_rows_and_columns():
+    far = box_on_table(ramp_px=7) * 2.5  # 12.5 cm at 2.5 m: 26 pixel widths, a step
+    assert flanked_ramp_share(far, FOCAL)[1] > 100
+    shallow = box_on_table(ramp_px=7) + 1.5  # 5 cm at 2.5 m: 10.5 widths, below 15: no step
+    assert flanked_ramp_share(shallow, FOCAL) == (0.0, 0)
+    across = np.full((100, 120), 1.0)
+    across[30:70, :] = 0.95  # edges along the rows: only the columns cross them
+    assert ramp_shares_by_change(across)[0][0] == 0 and flanked_ramp_share(across, FOCAL)[1] > 100
+
+
+def test_flanks_must_be_flat():
+    profile = np.r_[0.0025 * np.arange(8), 0.0175 + 0.005 * np.arange(1, 11), 0.0675 + 0.0025 * np.arange(1, 9)]
+    sloped = 1.0 + np.tile(profile, (20, 1))  # flanks at half the ramp's slope
+    assert flanked_ramp_share(sloped, FOCAL) == (0.0, 0)
+    assert flanked_ramp_share(sloped, FOCAL, flatness=1.0)[1] > 0
