@@ -59,18 +59,24 @@ def flanked_ramp_share(depth: np.ndarray, focal_px: float, run: int = 10, flank:
     span = run + 2 * flank + 1
     ramped = steps = 0
     for lines in (image, image.T):
-        if lines.shape[1] < span:
+        count = lines.shape[1] - span + 1  # windows per line, each cell taken as a shifted slice (no copies)
+        if count <= 0:
             continue
-        windows = sliding_window_view(lines, span, axis=1).reshape(-1, span)
-        windows = windows[~np.isnan(windows).any(axis=1)]
-        start, end = windows[:, flank], windows[:, flank + run]
-        change = np.abs(end - start)
-        widths = change * focal_px / np.maximum(start, end)
-        slope = change / run
-        flat = ((np.abs(start - windows[:, 0]) / flank < flatness * slope)
-                & (np.abs(windows[:, -1] - end) / flank < flatness * slope))
-        step = (widths > change_widths[0]) & (widths < change_widths[1]) & flat
-        steepest = np.abs(np.diff(windows[:, flank:flank + run + 1], axis=1)).max(axis=1)
-        steps += int(np.count_nonzero(step))
-        ramped += int(np.count_nonzero(step & (steepest < step_share * change)))
+        at = lambda k: lines[:, k:k + count]  # noqa: E731 - pixel k of every window
+        holes = np.concatenate([np.zeros((len(lines), 1)), np.cumsum(np.isnan(lines), axis=1)], axis=1)
+        whole = holes[:, span:span + count] == holes[:, :count]
+        start, end = at(flank), at(flank + run)
+        with np.errstate(invalid="ignore"):  # NaN windows are not whole and count for nothing
+            change = np.abs(end - start)
+            widths = change * focal_px / np.maximum(start, end)
+            slope = change / run
+            flat = ((np.abs(start - at(0)) / flank < flatness * slope)
+                    & (np.abs(at(span - 1) - end) / flank < flatness * slope))
+            step = whole & (widths > change_widths[0]) & (widths < change_widths[1]) & flat
+            jumps = np.abs(np.diff(lines, axis=1))
+            steepest = jumps[:, flank:flank + count]
+            for k in range(1, run):  # the run's largest single step
+                steepest = np.maximum(steepest, jumps[:, flank + k:flank + k + count])
+            steps += int(np.count_nonzero(step))
+            ramped += int(np.count_nonzero(step & (steepest < step_share * change)))
     return (ramped / steps if steps else 0.0), steps
