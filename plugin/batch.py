@@ -381,10 +381,20 @@ def completed_outcome(path: Path, stem: str, out_dir: Path, chain_hash: str,
 def sweep_stale_staging(out_dir: Path) -> None:
     """Remove staging folders left by runs that died (their process no longer exists)."""
     for entry in out_dir.glob(STAGING_PREFIX + "*"):
-        match = re.match(re.escape(STAGING_PREFIX) + r"(\d+)-", entry.name)
-        if match is None or not entry.is_dir() or _alive(int(match.group(1))):
-            continue
-        shutil.rmtree(entry, ignore_errors=True)
+        if entry.is_dir() and _owner_gone(entry.name, STAGING_PREFIX):
+            shutil.rmtree(entry, ignore_errors=True)
+
+
+def _owner_gone(name: str, prefix: str) -> bool:
+    """Whether a folder named ``prefix`` + PID + ``-...`` was made by a process that no longer runs (False
+    for any other name, for this process, and for a PID no process can have)."""
+    match = re.match(re.escape(prefix) + r"(\d{1,10})-", name, re.ASCII)
+    if match is None or int(match.group(1)) == os.getpid():
+        return False
+    try:
+        return not _alive(int(match.group(1)))
+    except OverflowError:
+        return False
 
 
 def _alive(pid: int) -> bool:
@@ -629,13 +639,11 @@ def remove_stale_logs(root: str | os.PathLike | None = None) -> list[Path]:
     Only real folders named ``LOGS_PREFIX`` + PID + ``-`` and owned by this user are touched."""
     removed = []
     for folder in Path(root or tempfile.gettempdir()).glob(f"{LOGS_PREFIX}*-*"):
-        match = re.match(re.escape(LOGS_PREFIX) + r"(\d{1,10})-", folder.name, re.ASCII)
         try:
             info = folder.lstat()
-            if (match is None or not stat.S_ISDIR(info.st_mode) or info.st_uid != os.getuid()
-                    or int(match.group(1)) == os.getpid() or _alive(int(match.group(1)))):
-                continue
-        except (OSError, OverflowError):  # vanished meanwhile, or a pid the system cannot hold
+        except OSError:  # vanished meanwhile
+            continue
+        if not stat.S_ISDIR(info.st_mode) or info.st_uid != os.getuid() or not _owner_gone(folder.name, LOGS_PREFIX):
             continue
         shutil.rmtree(folder, ignore_errors=True)
         if not folder.exists():

@@ -23,7 +23,7 @@ from click.testing import CliRunner
 from symfilter.cli import main
 from symfilter.plugin import Cloud
 from symfilter.plugin.batch import (LOGS_PREFIX, STAGING_PREFIX, WORKER_NAME, OutputCollision, output_stems,
-                                    remove_stale_logs)
+                                    remove_stale_logs, sweep_stale_staging)
 from symfilter.plugin.io import ply_bytes, save_ply
 from symfilter.plugin.html_report import FAILURES_FILE
 
@@ -612,3 +612,12 @@ def test_200_scans_with_native_crashes_and_a_killed_worker_then_resume(tmp_path)
     assert len(_errors(again.stderr)) == 20 and again.stderr.count("skipped, outputs up to date") == 180
     assert "0 ok, 20 failed, 180 skipped (outputs up to date)" in again.stdout
     assert _state(out) == before
+
+
+def test_a_staging_folder_with_a_pid_no_process_can_have_is_left_alone(tmp_path):
+    ended = subprocess.Popen([sys.executable, "-c", "pass"])
+    ended.wait()
+    for name in (f"{ended.pid}-a", "9" * 30 + "-b", f"{os.getpid()}-c"):
+        (tmp_path / f"{STAGING_PREFIX}{name}").mkdir()
+    sweep_stale_staging(tmp_path)  # a 30-digit pid raised OverflowError in os.kill before
+    assert sorted(p.name for p in tmp_path.iterdir()) == [f"{STAGING_PREFIX}{n}" for n in sorted(("9" * 30 + "-b", f"{os.getpid()}-c"))]
