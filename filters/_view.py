@@ -14,7 +14,7 @@ from scipy import ndimage
 from symfilter.filters._surface import perpendicular_basis
 
 #: Classes of a query point, as returned by :meth:`DepthView.classify`.
-SURFACE, HIDDEN, FREE, OUTSIDE = 0, 1, 2, 3
+SURFACE, HIDDEN, FREE, OUTSIDE, UNSURE = 0, 1, 2, 3, 4
 #: Widest view imaged (tan of 75 degrees off the optical axis) and largest image side, in pixels.
 MAX_TAN, MAX_PIXELS = 3.73, 2000
 
@@ -29,10 +29,12 @@ class DepthView:
     viewpoint : (3,) float — camera centre
     spacing : float — typical distance between neighbouring points (sets the pixel size)
     tolerance : float — depth slack: a query point within it of the observed surface is on it
+    free_margin : float — a query point in front of the surface is in space seen empty only beyond
+        this (at least ``tolerance``); nearer, the depth's own error could have put it there
     """
 
     def __init__(self, points: np.ndarray, normals: np.ndarray, viewpoint: np.ndarray, spacing: float,
-                 tolerance: float):
+                 tolerance: float, free_margin: float = 0.0):
         self.viewpoint = np.asarray(viewpoint, dtype=np.float64)
         offsets = points - self.viewpoint
         ranges = np.linalg.norm(offsets, axis=1)
@@ -74,6 +76,7 @@ class DepthView:
         self.far = ndimage.maximum_filter(filled, size=3)
         self.normals = normal_image[ii, jj]
         self.tolerance = float(tolerance)
+        self.free_margin = max(float(free_margin), self.tolerance)
         self.outside_pixels = 2.0
         off = ndimage.distance_transform_edt(~self.mask) / self.outside_pixels
         self.outside_penalty = np.minimum(off, 1.0)
@@ -103,11 +106,12 @@ class DepthView:
         """Class (m,) int8, normal agreement (m,) bool and soft violation (m,) of each query point.
 
         SURFACE: within ``tolerance`` of the observed depth band; HIDDEN: behind it (unknown
-        space); FREE: in front of it (seen empty); OUTSIDE: off the observed silhouette (seen
-        empty for an isolated object). Agreement is True for SURFACE points whose normal is within
+        space); FREE: in front of it by more than ``free_margin`` (seen empty); UNSURE: in front of
+        it by less (neither on it nor seen empty: no support, no violation, never added); OUTSIDE:
+        off the observed silhouette (seen empty for an isolated object). Agreement is True for SURFACE points whose normal is within
         ``max_angle_deg`` of the observed one (without normals: every SURFACE point); a point near
         the surface whose normal faces away from the camera is HIDDEN. The soft
-        violation grows from 0 to 1 over one ``tolerance`` in front of the surface, and over
+        violation grows from 0 to 1 over one ``tolerance`` beyond ``free_margin``, and over
         ``outside_pixels`` off the silhouette, so that scores vary smoothly with a hypothesis.
         """
         local, uv, ahead = self._project(points)
@@ -118,12 +122,14 @@ class DepthView:
         inside &= self._mask_flat[flat]
         near = self._near_flat[flat]
         front = near - self.tolerance - ranges
+        beyond = near - self.free_margin - ranges
         kind = np.full(len(points), OUTSIDE, dtype=np.int8)
         kind[inside] = HIDDEN
-        kind[inside & (front > 0)] = FREE
+        kind[inside & (front > 0)] = UNSURE
+        kind[inside & (beyond > 0)] = FREE
         on = inside & (front <= 0) & (ranges <= self._far_flat[flat] + self.tolerance)
         kind[on] = SURFACE
-        violation = np.where(inside, np.clip(front / self.tolerance, 0.0, 1.0),
+        violation = np.where(inside, np.clip(beyond / self.tolerance, 0.0, 1.0),
                              np.where(ahead, self._penalty_flat[flat], 1.0))
         violation[~inside & ~ahead] = 1.0
         agree = on

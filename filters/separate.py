@@ -199,7 +199,8 @@ def _clean_meta(cloud: Cloud, **meta) -> dict:
     return {**{k: v for k, v in cloud.meta.items() if k != "report"}, **meta}
 
 
-@register(category="Segmentation", uses=("viewpoint",), may_provide=("meta.support_plane", "attr.object"))
+@register(category="Segmentation", uses=("viewpoint",),
+          may_provide=("meta.support_plane", "meta.support_noise", "attr.object"))
 def separate(
     cloud: Cloud,
     *,
@@ -235,7 +236,9 @@ def separate(
     points belong to no kept object, ``unassigned`` (role ``aux``). Attribute ``object`` is the
     object's index, -1 outside objects. Every layer carries ``meta["support_plane"] = [a, b, c, d]``
     (unit normal, ``n·x + d = 0``, the normal pointing to the camera, or to the objects when the
-    viewpoint is unknown) so later filters can close the unseen bottom. Degenerate scenes (fewer
+    viewpoint is unknown) so later filters can close the unseen bottom; with ``split="convexity"``
+    also ``meta["support_noise"] = {"sigma": s, "range": r}``, one robust sigma of the table's
+    residuals at its median range ``r`` from the camera (None without a viewpoint). Degenerate scenes (fewer
     than 3 points, collinear points, no plane holding ``min_plane_fraction`` of the points) come back
     unchanged with a warning in the report; a table with no object on it comes back whole as the
     ``support`` layer (``object`` -1 everywhere), so that the filters after it leave it as it is.
@@ -318,6 +321,10 @@ def separate(
         else:
             growth = np.ones(len(points))
         plane, signed, on_plane = _fit_table(points, plane, on_plane, growth, plane_distance, iterations, seed)
+        # the table's depth noise, smooth error included (one robust sigma at its median range): the
+        # only surface known to be flat, so symmetry-complete can tell that error from empty space
+        support_noise = {"sigma": 1.4826 * float(np.median(np.abs(signed[on_plane]) / growth[on_plane])),
+                         "range": float(np.median(ranges[on_plane])) if cloud.viewpoint is not None else None}
     rest = np.flatnonzero(~on_plane)
     if split == "convexity":
         rest = rest[_over_table(points, on_plane, rest, plane)]
@@ -360,7 +367,8 @@ def separate(
     report["regained_from_plane"] = regained
     report["sizes"] = np.bincount(index[index >= 0], minlength=len(kept)).tolist()
     tagged = cloud.with_attrs(object=index)
-    meta = _clean_meta(cloud, support_plane=plane.tolist())
+    meta = _clean_meta(cloud, support_plane=plane.tolist(),
+                       **({"support_noise": support_noise} if split == "convexity" else {}))
     # each object's point indices in input order, from one stable sort (not one mask per object)
     grouped = np.argsort(index, kind="stable")
     members = np.split(grouped, np.cumsum(np.bincount(index + 1, minlength=len(kept) + 1)))[1:len(kept) + 1]

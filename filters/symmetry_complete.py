@@ -21,7 +21,7 @@ WORK_POINTS = 20000
 NEIGHBOURS = 16
 
 
-@register(category="Completion", uses=("viewpoint", "meta.support_plane"),
+@register(category="Completion", uses=("viewpoint", "meta.support_plane", "meta.support_noise"),
           provides=("meta.symmetry_planes", "attr.synthesized", "attr.mirror"), may_provide=("meta.rotation_axis",))
 def symmetry_complete(
     cloud: Cloud,
@@ -29,6 +29,11 @@ def symmetry_complete(
     tolerance: Annotated[float, Param(
         "Depth slack of the visibility test, in point spacings (the median distance between neighbouring "
         "points; at least 3x the estimated depth noise): scale-free.", range=(0.1, 100.0), unit="spacings")] = 2.0,
+    free_margin: Annotated[float, Param(
+        "On a support whose depth noise separate measured (split='convexity'): space in front of the observed "
+        "surface counts as seen empty only beyond this many of the support's robust depth sigmas (at the "
+        "object's range) or the depth slack, whichever is more; nearer is unknown. 0: the depth slack alone.",
+        range=(0.0, 100.0), unit="sigmas")] = 3.0,
     max_violation: Annotated[float, Param(
         "Refuse a symmetry when more than this share of the points it maps lands in space the camera saw "
         "empty (in front of the observed surface, off its silhouette, under the support plane).",
@@ -133,7 +138,11 @@ def symmetry_complete(
        on and gets none).
     4. With a support plane (from ``separate``), space under it is seen empty, and the object's
        footprint on it closes the bottom (the thesis's future work): inside its outline, where it
-       touches the plane (a can's base, a ball's cap, not a ball's shadow).
+       touches the plane (a can's base, a ball's cap, not a ball's shadow). When ``separate``
+       measured the support's depth noise, space just in front of the observed surface is seen
+       empty only beyond ``free_margin`` of its sigmas: a RealSense frame's depth is rippled by a
+       few millimetres, more than local fits see, and the true mirror planes of its cracker box and
+       mustard bottle land 3–6 mm in front of the rippled surface (``benchmarks/realsense_truth.py``).
 
     Examples
     --------
@@ -163,17 +172,18 @@ def symmetry_complete(
     if not spacing > 0:
         return _unchanged(cloud, "all points coincide: nothing to mirror", warnings)
     depth_slack = max(tolerance * spacing, 3.0 * surface.noise)
+    support_plane = _oriented_support(cloud.meta.get("support_plane"), points)
+    margin = free_margin * _support_sigma(cloud.meta.get("support_noise"), points, viewpoint) if support_plane is not None else 0.0
     try:
-        view = DepthView(points, surface.normals, viewpoint, spacing, depth_slack)
+        view = DepthView(points, surface.normals, viewpoint, spacing, depth_slack, margin)
     except ValueError as error:
         return _unchanged(cloud, f"{error}: no view to judge a symmetry against", warnings)
     if not silhouette_free:
         view.ignore_silhouette()
-    support_plane = _oriented_support(cloud.meta.get("support_plane"), points)
     judge = Judge(view, support_plane, depth_slack)
     additions = Additions(surface.smooth, spacing)
     report: dict = {"points_in": len(cloud), "points_judged": len(points), "spacing": spacing,
-                    "noise": surface.noise, "depth_slack": depth_slack}
+                    "noise": surface.noise, "depth_slack": depth_slack, "free_margin": view.free_margin}
 
     rotation_axis = None
     if rotation:
@@ -230,6 +240,17 @@ def _unchanged(cloud: Cloud, why: str, warnings: list[str] = ()) -> Cloud:
     return cloud.replace(attrs={**cloud.attrs, **attrs},
                          meta={**cloud.meta, "symmetry_planes": [], "report": {"warnings": [*warnings, why],
                                                                                "accepted": []}})
+
+
+def _support_sigma(noise, points: np.ndarray, viewpoint: np.ndarray) -> float:
+    """The support's robust depth sigma (separate's ``meta["support_noise"]``) at the median range of
+    ``points`` (n, 3): depth noise grows with the squared range; 0 when not measured."""
+    if not isinstance(noise, dict) or not np.isfinite(noise.get("sigma", np.nan)) or noise["sigma"] < 0:
+        return 0.0
+    reference = noise.get("range")
+    if not reference or not np.isfinite(reference) or reference <= 0:
+        return float(noise["sigma"])
+    return float(noise["sigma"]) * (float(np.median(np.linalg.norm(points - viewpoint, axis=1))) / reference) ** 2
 
 
 def _oriented_support(plane, points: np.ndarray) -> np.ndarray | None:
