@@ -196,7 +196,9 @@ def _left_whole(cloud: Cloud, report: dict, warning: str) -> Cloud:
 
 
 def _clean_meta(cloud: Cloud, **meta) -> dict:
-    return {**{k: v for k, v in cloud.meta.items() if k != "report"}, **meta}
+    """The input's metadata without its report, nor an earlier separate's table noise (measured on
+    another plane), with ``meta`` added."""
+    return {**{k: v for k, v in cloud.meta.items() if k not in ("report", "support_noise")}, **meta}
 
 
 @register(category="Segmentation", uses=("viewpoint",),
@@ -238,7 +240,8 @@ def separate(
     (unit normal, ``n·x + d = 0``, the normal pointing to the camera, or to the objects when the
     viewpoint is unknown) so later filters can close the unseen bottom; with ``split="convexity"``
     also ``meta["support_noise"] = {"sigma": s, "range": r}``, one robust sigma of the table's
-    residuals at its median range ``r`` from the camera (None without a viewpoint). Degenerate scenes (fewer
+    residuals at its median range ``r`` from the camera (None without a viewpoint; the distance split
+    drops one an earlier separate measured). Degenerate scenes (fewer
     than 3 points, collinear points, no plane holding ``min_plane_fraction`` of the points) come back
     unchanged with a warning in the report; a table with no object on it comes back whole as the
     ``support`` layer (``object`` -1 everywhere), so that the filters after it leave it as it is.

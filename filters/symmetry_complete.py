@@ -242,15 +242,29 @@ def _unchanged(cloud: Cloud, why: str, warnings: list[str] = ()) -> Cloud:
                                                                                "accepted": []}})
 
 
+#: A support measured at more than this factor nearer or farther than the object is not its table.
+MAX_RANGE_RATIO = 10.0
+
+
 def _support_sigma(noise, points: np.ndarray, viewpoint: np.ndarray) -> float:
     """The support's robust depth sigma (separate's ``meta["support_noise"]``) at the median range of
-    ``points`` (n, 3): depth noise grows with the squared range; 0 when not measured."""
-    if not isinstance(noise, dict) or not np.isfinite(noise.get("sigma", np.nan)) or noise["sigma"] < 0:
+    ``points`` (n, 3): depth noise grows with the squared range; 0 when not measured or unusable."""
+    def number(value) -> float:
+        try:
+            return float(value)
+        except (TypeError, ValueError):
+            return float("nan")
+
+    if not isinstance(noise, dict):
         return 0.0
-    reference = noise.get("range")
-    if not reference or not np.isfinite(reference) or reference <= 0:
-        return float(noise["sigma"])
-    return float(noise["sigma"]) * (float(np.median(np.linalg.norm(points - viewpoint, axis=1))) / reference) ** 2
+    sigma = number(noise.get("sigma"))
+    if not np.isfinite(sigma) or sigma < 0:
+        return 0.0
+    reference = number(noise.get("range"))
+    if not np.isfinite(reference) or reference <= 0:
+        return sigma
+    ratio = float(np.median(np.linalg.norm(points - viewpoint, axis=1))) / reference
+    return sigma * ratio ** 2 if 1.0 / MAX_RANGE_RATIO <= ratio <= MAX_RANGE_RATIO else 0.0
 
 
 def _oriented_support(plane, points: np.ndarray) -> np.ndarray | None:

@@ -21,12 +21,12 @@ GRID = (320, 240)
 
 
 def _l_shape() -> tuple[np.ndarray, np.ndarray]:
-    """An L of two boxes (metres): a 16 x 8 x 4 cm slab with a 4 x 8 x 12 cm post on one end; no mirror
-    swaps its ends."""
+    """An L of two boxes (metres): a 16 x 8 x 4 cm slab with a 4 x 8 x 8 cm post on one end (arms of 16
+    and 12 cm: no symmetry but across its thickness, which maps its surface onto itself)."""
     import open3d as o3d
 
     slab = o3d.geometry.TriangleMesh.create_box(0.16, 0.08, 0.04)
-    post = o3d.geometry.TriangleMesh.create_box(0.04, 0.08, 0.12)
+    post = o3d.geometry.TriangleMesh.create_box(0.04, 0.08, 0.08)
     post.translate((0.0, 0.0, 0.04))
     shape = slab + post
     return np.asarray(shape.vertices, dtype=np.float64), np.asarray(shape.triangles, dtype=np.int64)
@@ -59,15 +59,16 @@ def test_register_recovers_the_pose_of_an_l_shape_on_a_table():
     vertices, faces = _l_shape()
     plane = np.array([0.0, -np.cos(np.radians(35)), -np.sin(np.radians(35)), 0.0])
     plane[3] = -plane[:3] @ np.array([0.0, 0.25, 0.8])  # a point of the table, 0.8 m ahead and below
-    # stand the L on its table (mesh z onto the plane's normal), turned 40 degrees about it
-    rotation = truth._axis_rotation(plane[:3], np.radians(40.0)) @ truth._turn_onto(np.array([0, 0, 1.0]), plane[:3])
+    # lay the L on its side (mesh y onto the plane's normal), turned 150 degrees about it: no single
+    # start of the search is near that pose
+    rotation = truth._axis_rotation(plane[:3], np.radians(150.0)) @ truth._turn_onto(np.array([0, 1.0, 0]), plane[:3])
     pose = np.eye(4)
     pose[:3, :3] = rotation
     on_table = np.array([0.03, 0.25, 0.8])
     on_table -= (on_table @ plane[:3] + plane[3]) * plane[:3]
-    pose[:3, 3] = on_table - rotation @ np.array([0.08, 0.04, 0.0])
+    pose[:3, 3] = on_table - rotation @ np.array([0.08, 0.0, 0.04])
     points, pixels = _frame(vertices, faces, pose, plane)
-    centre = pose[:3, :3] @ np.array([0.08, 0.04, 0.06]) + pose[:3, 3]
+    centre = pose[:3, :3] @ np.array([0.08, 0.04, 0.04]) + pose[:3, 3]
     mark = (centre[0] / centre[2] * INTRINSICS[0] + INTRINSICS[2], centre[1] / centre[2] * INTRINSICS[1] + INTRINSICS[3])
     found, stats = truth.register(points, pixels, GRID, INTRINSICS, plane, mark, vertices, faces)
     from symfilter.measure.metrics import surface_distances
@@ -117,3 +118,18 @@ def test_markdown_sums_the_objects_apart():
     assert "| apart | 2 | 0.450 | 0.550 | +0.200 | 1 / 0 |" in text
     assert "| apart and completed | 1 | 0.500 | 0.700 | +0.200 | 1 / 0 |" in text
     assert "| 0 | drill | none | no | no | – | – |" in text
+
+
+def test_mesh_mirrors_finds_a_boxs_three_mid_planes():
+    import open3d as o3d
+
+    from symfilter.measure.scanner import sample_surface
+
+    box = o3d.geometry.TriangleMesh.create_box(0.3, 0.2, 0.1)
+    samples = sample_surface(np.asarray(box.vertices), np.asarray(box.triangles), n=8000, seed=0)
+    planes = truth.mesh_mirrors(samples, count=3, directions=600)
+    normals = np.abs(np.array([n for n, _, _ in planes]))
+    assert sorted(np.argmax(normals, axis=1).tolist()) == [0, 1, 2] and normals.max(axis=1).min() > 0.99
+    for n, d, error in planes:
+        axis = int(np.argmax(np.abs(n)))
+        assert abs(-d / n[axis] - (0.15, 0.1, 0.05)[axis]) < 0.005 and error < 0.01

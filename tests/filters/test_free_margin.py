@@ -15,13 +15,19 @@ from synthetic import visible_faces
 CAMERA = np.array([3.0, 2.5, 2.0])
 
 
-def scene(noise: float, seed: int = 0) -> Cloud:
-    """A 2 x 2 m table z = 0 with a 30 x 20 x 30 cm box on it, seen from CAMERA, with isotropic noise."""
+def scene(noise: float, seed: int = 0, camera: np.ndarray = CAMERA) -> tuple[Cloud, np.ndarray]:
+    """A 2 x 2 m table z = 0 with a 30 x 20 x 30 cm box on it, seen from ``camera``; depth noise along
+    each point's ray, ``noise`` at 1 m and growing with the squared range, as a depth camera's does.
+    Returns the cloud and the (n,) table mask."""
     u, v = np.meshgrid(np.arange(-0.5, 1.5, 0.01), np.arange(-0.5, 1.5, 0.01))
     table = np.c_[u.ravel(), v.ravel(), np.zeros(u.size)]
     under = np.all((table[:, :2] >= [0.2, 0.2]) & (table[:, :2] <= [0.5, 0.4]), axis=1)
     points = np.r_[table[~under], visible_faces([0.2, 0.2, 0.0], [0.5, 0.4, 0.3], 0.01)]
-    return Cloud(points + np.random.default_rng(seed).normal(0, noise, points.shape), viewpoint=CAMERA)
+    rays = points - camera
+    ranges = np.linalg.norm(rays, axis=1)
+    depth_noise = np.random.default_rng(seed).normal(0, 1, len(points)) * noise * ranges ** 2
+    points = points + rays / ranges[:, None] * depth_noise[:, None]
+    return Cloud(points, viewpoint=camera), np.r_[np.ones((~under).sum(), bool), np.zeros(len(points) - (~under).sum(), bool)]
 
 
 def _wall(spacing=0.01):
@@ -48,19 +54,28 @@ def test_points_in_front_of_the_surface_within_the_margin_are_unsure_not_seen_em
 
 
 def test_separate_measures_the_tables_noise_with_the_convexity_split_only():
-    cloud = scene(noise=0.004, seed=3)
+    # a camera low over one corner: the table runs from 1.1 to 3.6 m, its noise grows 11-fold over it
+    cloud, on_table = scene(noise=0.001, seed=3, camera=np.array([-1.2, -1.2, 0.8]))
     layers = separate(cloud, split="convexity", min_cluster_size=50)
     noise = layers[0].meta["support_noise"]
-    # the scene's noise is isotropic: the residual along the table's normal has its sigma
-    assert noise["sigma"] == pytest.approx(0.004, rel=0.15)
-    assert noise["range"] == pytest.approx(np.median(np.linalg.norm(cloud.points[cloud.points[:, 2] < 0.01]
-                                                                    - cloud.viewpoint, axis=1)), rel=0.05)
+    table = cloud.points[on_table]
+    ranges = np.linalg.norm(table - cloud.viewpoint, axis=1)
+    # one robust sigma of the residuals taken back to the table's median range, where the noise is
+    # 0.001 * median^2 along the ray, |cos| of the ray's angle to the table along its normal
+    reference = np.median(ranges)
+    expected = 1.4826 * np.median(np.abs(table[:, 2]) / (ranges / reference) ** 2)
+    assert noise["range"] == pytest.approx(reference, rel=0.01)
+    assert noise["sigma"] == pytest.approx(expected, rel=0.03)
+    assert abs(np.median(np.abs(table[:, 2])) * 1.4826 - expected) > 0.08 * expected  # the normalisation matters here
     assert all(layer.meta["support_noise"] == noise for layer in layers)
+    # the distance split measures no noise, and drops one an earlier separate measured on its plane
+    again = separate(layers[0].replace(meta={**layers[0].meta, "support_noise": noise}), min_cluster_size=50)
+    assert all("support_noise" not in layer.meta for layer in again)
     assert "support_noise" not in separate(cloud, min_cluster_size=50)[0].meta
 
 
 def test_symmetry_complete_sets_its_margin_from_the_supports_noise_at_the_objects_range():
-    cloud = scene(noise=0.0005)
+    cloud, _ = scene(noise=0.0005)
     layers = separate(cloud, split="convexity", min_cluster_size=50)
     layer = layers[0]
     sigma, reference = 0.004, 1.0
@@ -78,22 +93,69 @@ def test_symmetry_complete_sets_its_margin_from_the_supports_noise_at_the_object
     assert bare["free_margin"] == bare["depth_slack"]
 
 
+def _realsense_mustard_bottle(shared_data) -> Cloud:
+    """Frame 000001's mustard bottle, as tabletop-complete.mlx's separate cuts it."""
+    return _realsense_object(shared_data, "000001", (282, 175))
+
+
+def _realsense_object(shared_data, frame: str, pixel: tuple[int, int]) -> Cloud:
+    """The object layer of a RealSense frame nearest ``pixel`` (u, v), as tabletop-complete.mlx's separate cuts it."""
+    from symfilter.plugin.io import load_scan
+
+    path = shared_data / "real-scans" / "rgbd-realsense" / f"{frame}-depth.png"
+    layers = separate(load_scan(path), split="convexity", min_cluster_size=220, join_revolved=True)
+    mark = pixel[1] * 640 + pixel[0]
+    bottle = min((layer for layer in layers if layer.role == "object"),
+                 key=lambda layer: np.abs(layer.attrs["pixel"] - mark).min())
+    assert np.abs(bottle.attrs["pixel"] - mark).min() < 5
+    return bottle
+
+
 def _report(result):
     cloud = result[0] if isinstance(result, list) else result
     return cloud, cloud.meta["report"]
 
 
 def test_the_margin_completes_a_realsense_mustard_bottle_whose_true_mirror_lands_in_front_of_its_rippled_depth(shared_data):
-    from symfilter.plugin.io import load_scan
-
-    frame = shared_data / "real-scans" / "rgbd-realsense" / "000001-depth.png"
-    layers = separate(load_scan(frame), split="convexity", min_cluster_size=220, join_revolved=True)
-    # the mustard bottle: the object layer nearest its pixel (282, 175) in the 640-wide frame
-    mark = 175 * 640 + 282
-    bottle = min((layer for layer in layers if layer.role == "object"),
-                 key=lambda layer: np.abs(layer.attrs["pixel"] - mark).min())
-    assert np.abs(bottle.attrs["pixel"] - mark).min() < 5
+    bottle = _realsense_mustard_bottle(shared_data)
     settings = dict(silhouette_free=False, fill_bottom=True)  # as tabletop-complete.mlx runs it
     _, plain = _report(symmetry_complete(bottle, free_margin=0.0, **settings))
     _, margin = _report(symmetry_complete(bottle, free_margin=3.0, **settings))
     assert plain["points_added"] == 0 and margin["points_added"] > 0.2 * len(bottle), (plain["points_added"], margin["points_added"])
+
+
+@pytest.mark.parametrize("noise", [{"sigma": None, "range": 1.0}, {"sigma": "x"}, {"sigma": float("nan")},
+                                   {"sigma": -1.0}, [0.004, 1.0], None])
+def test_an_unusable_support_noise_gives_no_margin(noise):
+    from symfilter.filters.symmetry_complete import _support_sigma
+
+    assert _support_sigma(noise, np.array([[0.0, 0.0, 1.0]]), np.zeros(3)) == 0.0
+
+
+def test_the_support_noise_scales_with_the_squared_range_and_only_from_a_support_near_the_object():
+    from symfilter.filters.symmetry_complete import _support_sigma
+
+    points = np.array([[0.0, 0.0, 2.0]])
+    assert _support_sigma({"sigma": 0.002, "range": 1.0}, points, np.zeros(3)) == pytest.approx(0.008)
+    assert _support_sigma({"sigma": 0.002, "range": None}, points, np.zeros(3)) == 0.002  # no viewpoint: unscaled
+    assert _support_sigma({"sigma": 0.002, "range": 1e-9}, points, np.zeros(3)) == 0.0  # not this object's table
+
+
+@pytest.mark.parametrize("frame, pixel, kind", [("000001", (282, 175), "mirror"), ("000000", (420, 340), "rotation")])
+def test_no_point_is_added_where_the_camera_saw_in_front_of_the_surface(shared_data, frame, pixel, kind):
+    """The margin makes space just in front of the surface unknown, not a place to add points: the
+    mustard bottle is completed by a mirror, the white bowl by a rotation."""
+    from symfilter.filters.symmetry_complete import NEIGHBOURS, WORK_POINTS
+    from symfilter.filters._surface import fit_surface
+
+    bottle = _realsense_object(shared_data, frame, pixel)
+    result, report = _report(symmetry_complete(bottle, free_margin=3.0, silhouette_free=False, fill_bottom=True))
+    assert ("rotation_axis" in result.meta) == (kind == "rotation")
+    points = bottle.points[np.arange(0, len(bottle), -(-len(bottle) // WORK_POINTS))]
+    surface = fit_surface(points, np.zeros(3), NEIGHBOURS)
+    view = DepthView(points, surface.normals, np.zeros(3), surface.spacing, report["depth_slack"], report["free_margin"])
+    # every added point but the footprint on the table (mirror -2; a rotation's are -1, as observed ones)
+    added = (result.attr("synthesized", 0, np.uint8) == 1) & (result.attr("mirror", -1, np.int64) != -2)
+    classes = view.classify(result.points[added])[0]
+    assert added.sum() > 1000 and (classes == UNSURE).mean() < 0.01 and (classes == FREE).mean() < 0.01, (
+        added.sum(), (classes == UNSURE).mean(), (classes == FREE).mean())
