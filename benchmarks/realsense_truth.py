@@ -268,6 +268,105 @@ def markdown(rows: list[dict], chain_name: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def mesh_mirrors(samples: np.ndarray, count: int = 3, directions: int = 3000) -> list[tuple[np.ndarray, float, float]]:
+    """A mesh's best ``count`` distinct mirror planes through its centroid, from ``directions`` normals
+    on a Fibonacci sphere: (unit normal (3,), offset d, mean distance of the mirrored samples (m, 3) to
+    the samples as a share of their bbox diagonal)."""
+    from scipy.spatial import cKDTree
+
+    centre, tree, probe = samples.mean(axis=0), cKDTree(samples), samples[::8]
+    k = np.arange(directions) + 0.5
+    polar, turn = np.arccos(1 - k / directions), np.pi * (1 + 5 ** 0.5) * k  # the upper half sphere
+    normals = np.c_[np.cos(turn) * np.sin(polar), np.sin(turn) * np.sin(polar), np.cos(polar)]
+    offsets = -normals @ centre
+    error = np.array([tree.query(probe - 2 * (probe @ n + d)[:, None] * n)[0].mean() for n, d in zip(normals, offsets)])
+    kept: list[int] = []
+    for c in np.argsort(error):
+        if all(abs(normals[c] @ normals[j]) < 0.9 for j in kept):
+            kept.append(int(c))
+        if len(kept) == count:
+            break
+    diagonal = float(np.linalg.norm(np.ptp(samples, axis=0)))
+    return [(normals[c], float(offsets[c]), float(error[c]) / diagonal) for c in kept]
+
+
+def true_planes(data: Path = SHARED_SCANS, meshes: Path | None = None, poses_path: Path = POSES,
+                slack_factors: Sequence[float] = (1.0, 1.5, 2.0, 3.0)) -> list[dict]:
+    """The posed meshes' own best mirror plane judged as ``symmetry-complete`` judges a candidate, on the
+    layer ``separate`` cuts (tabletop-complete.mlx's settings) for the box and the bottle when apart:
+    its violation, consistency and support before and after the search's own refinement (which fits the
+    plane to the points, so the pose's error drops out), at the filter's depth slack times each factor,
+    and where the violating mirror images lie (mm in front of the observed depth, px inside the silhouette)."""
+    from scipy import ndimage
+
+    from symfilter.filters._evidence import Judge
+    from symfilter.filters._planes import FINE_PROBE, VIOLATION_WEIGHT, plane_evidence, reflect, refine_plane
+    from symfilter.filters._surface import fit_surface
+    from symfilter.filters._view import DepthView
+    from symfilter.filters.symmetry_complete import NEIGHBOURS, WORK_POINTS, _oriented_support
+    from symfilter.measure.scanner import sample_surface
+    from symfilter.plugin.engine import Engine
+    from symfilter.plugin.mlx import chain_of, read_mlx
+
+    meshes = meshes or data.parent / "meshes"
+    poses = json.loads(poses_path.read_text())
+    engine = Engine(chain_of(read_mlx(CHAIN).steps[0]))  # tabletop-complete.mlx's separate step only
+    rows = []
+    for frame, marks, cloud in _frames(data):
+        layers = engine.run(cloud).layers
+        found = {r["object"]: r for r in score_frame(layers, marks, int(cloud.meta["grid"][0]))}
+        by_name = {layer.name: layer for layer in layers}
+        for name in ("cracker box", "mustard bottle"):
+            if name not in poses.get(frame, {}) or not found[name]["apart"]:
+                continue
+            layer = by_name[found[name]["layer"]]
+            vertices, faces = _load_mesh(meshes, name)
+            pose = np.asarray(poses[frame][name]["pose"])
+            normal, offset, _ = mesh_mirrors(sample_surface(vertices, faces, n=8000, seed=0), count=1)[0]
+            normal_cam = pose[:3, :3] @ normal
+            offset_cam = offset - normal_cam @ pose[:3, 3]
+            points = layer.points[np.arange(0, len(layer), -(-len(layer) // WORK_POINTS))]
+            surface = fit_surface(points, np.zeros(3), NEIGHBOURS)
+            slack = max(2.0 * surface.spacing, 3.0 * surface.noise)  # symmetry-complete's default tolerance
+            probe = np.arange(0, len(points), max(1, len(points) // FINE_PROBE))
+            smooth, normals = surface.smooth[probe], surface.normals[probe]
+            row = {"frame": frame, "object": name, "slack_mm": slack * 1000, "noise_mm": surface.noise * 1000}
+            for factor in slack_factors:
+                view = DepthView(points, surface.normals, np.zeros(3), surface.spacing, slack * factor)
+                view.ignore_silhouette()
+                judge = Judge(view, _oriented_support(layer.meta.get("support_plane"), points), slack * factor)
+                refined = refine_plane(judge, smooth, normals, normal_cam, offset_cam, slack * factor,
+                                       VIOLATION_WEIGHT, extent=surface.smooth)
+                for key, (n, d) in (("true", (normal_cam, offset_cam)), ("refined", refined)):
+                    evidence = plane_evidence(judge, smooth, normals, n[None], np.array([d]))
+                    row[f"{key}_x{factor:g}"] = (float(evidence.violation[0]), float(evidence.consistency[0]),
+                                                 float(evidence.support[0]))
+                if factor == 1.0:
+                    mirrored = reflect(smooth, refined[0][None], np.array([refined[1]]))[0]
+                    _, _, violation = judge.classify(mirrored, None)
+                    local, uv, _ = view._project(mirrored[violation > 0])
+                    cells = np.clip(view._cells(uv), 0, np.array(view.shape) - 1)
+                    inside = ndimage.distance_transform_edt(np.pad(view.mask, 1))[1:-1, 1:-1][cells[:, 0], cells[:, 1]]
+                    front = view.near[cells[:, 0], cells[:, 1]] - np.linalg.norm(local, axis=1)
+                    row.update(violators=float((violation > 0).mean()), front_mm=float(np.median(front)) * 1000,
+                               inside_px=float(np.median(inside)))
+            rows.append(row)
+    return rows
+
+
+def planes_markdown(rows: list[dict]) -> str:
+    """One line per object: the true plane's and the refined plane's violation at each slack factor."""
+    factors = sorted({float(k.split("_x")[1]) for r in rows for k in r if k.startswith("refined_x")})
+    head = " | ".join(f"violation ×{f:g} true / refined" for f in factors)
+    lines = [f"| frame | object | slack mm (noise mm) | {head} | consistency ×1 refined | violators: mm in front, px inside |",
+             "|---|---|---|" + "---|" * len(factors) + "---|---|"]
+    for r in rows:
+        cells = " | ".join(f"{r[f'true_x{f:g}'][0]:.3f} / {r[f'refined_x{f:g}'][0]:.3f}" for f in factors)
+        lines.append(f"| {r['frame']} | {r['object']} | {r['slack_mm']:.1f} ({r['noise_mm']:.2f}) | {cells} | "
+                     f"{r['refined_x1'][1]:.3f} | {r['front_mm']:.1f}, {r['inside_px']:.1f} |")
+    return "\n".join(lines) + "\n"
+
+
 def picture(poses: dict, out: Path, data: Path = SHARED_SCANS, meshes: Path | None = None) -> Path:
     """The colour frames with each posed mesh's vertices drawn over them (2 x 2), to check the truth by eye."""
     import matplotlib
@@ -304,6 +403,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--register", action="store_true", help="register the meshes again and write --poses")
     p.add_argument("--out", type=Path, default=HERE / "realsense_truth.md")
     p.add_argument("--picture", type=Path, help="also draw the posed meshes over the colour frames (PNG)")
+    p.add_argument("--true-planes", action="store_true",
+                   help="also judge the meshes' own mirror planes on the layers (appended to --out)")
     args = p.parse_args(argv)
     meshes = args.data.parent / "meshes"
     if not (args.data / "rgbd-realsense").is_dir() or not all((meshes / m).is_file() for m in MESHES.values()):
@@ -316,8 +417,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     chain = args.chain.resolve()
     shown = chain.relative_to(HERE.parent) if chain.is_relative_to(HERE.parent) else chain
     table = markdown(run(chain, args.data, meshes, args.poses), chain.name)
+    if args.true_planes:
+        table += ("\nThe meshes' own best mirror plane on the layers (`--true-planes`; see `true_planes`), at "
+                  "`symmetry-complete`'s depth slack times 1, 1.5, 2 and 3; its limit is 0.015:\n\n"
+                  + planes_markdown(true_planes(args.data, meshes, args.poses)))
     args.out.write_text("# The RealSense frames against registered meshes\n\nWritten by `python -m "
-                        f"benchmarks.realsense_truth --chain {shown}`. See the module's docstring for how the "
+                        f"benchmarks.realsense_truth --chain {shown}{' --true-planes' if args.true_planes else ''}`. See the module's docstring for how the "
                         "meshes were posed.\n\n" + table)
     print(table, end="")
     return 0
