@@ -127,9 +127,17 @@ def test_mesh_mirrors_finds_a_boxs_three_mid_planes():
 
     box = o3d.geometry.TriangleMesh.create_box(0.3, 0.2, 0.1)
     samples = sample_surface(np.asarray(box.vertices), np.asarray(box.triangles), n=8000, seed=0)
-    planes = truth.mesh_mirrors(samples, count=3, directions=600)
+    planes = truth.mesh_mirrors(samples, count=3, directions=2000)
     normals = np.abs(np.array([n for n, _, _ in planes]))
-    assert sorted(np.argmax(normals, axis=1).tolist()) == [0, 1, 2] and normals.max(axis=1).min() > 0.99
+    # the three axes, each within 3 degrees (2000 normals lie about 2.6 degrees apart), through the centre
+    assert sorted(np.argmax(normals, axis=1).tolist()) == [0, 1, 2] and normals.max(axis=1).min() > np.cos(np.radians(3))
     for n, d, error in planes:
-        axis = int(np.argmax(np.abs(n)))
-        assert abs(-d / n[axis] - (0.15, 0.1, 0.05)[axis]) < 0.005 and error < 0.01
+        assert abs(n @ [0.15, 0.1, 0.05] + d) < 1e-3 and error < 0.02
+    # a plane across a corner is no mirror: its error is many times theirs
+    corner = np.array([1.0, 1.0, 0.0]) / np.sqrt(2)
+    probe = samples[::8]
+    mirrored = probe - 2 * ((probe - [0.15, 0.1, 0.05]) @ corner)[:, None] * corner
+    from scipy.spatial import cKDTree
+
+    diagonal = np.linalg.norm(np.ptp(samples, axis=0))
+    assert cKDTree(samples).query(mirrored)[0].mean() / diagonal > 3 * max(e for _, _, e in planes)
