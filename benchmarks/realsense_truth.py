@@ -29,6 +29,7 @@ from typing import Sequence
 
 import numpy as np
 
+from benchmarks.cases import load_object
 from benchmarks.realsense_objects import MARKS, score_frame
 from benchmarks.separation import SHARED_SCANS
 
@@ -169,10 +170,9 @@ def _sample_normals(samples: np.ndarray, vertices: np.ndarray, faces: np.ndarray
 
 
 def _load_mesh(meshes: Path, name: str) -> tuple[np.ndarray, np.ndarray]:
-    import open3d as o3d
-
-    mesh = o3d.io.read_triangle_mesh(str(meshes / MESHES[name]))
-    return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.triangles, dtype=np.int64)
+    """The mesh of a frame's object, read as the completion benchmark reads its objects."""
+    path = meshes / MESHES[name]
+    return load_object(path.stem, str(path))
 
 
 def _frames(data: Path):
