@@ -240,7 +240,7 @@ def separate(
     (unit normal, ``n·x + d = 0``, the normal pointing to the camera, or to the objects when the
     viewpoint is unknown) so later filters can close the unseen bottom; with ``split="convexity"``
     also ``meta["support_noise"] = {"sigma": s, "range": r}``, one robust sigma of the table's
-    residuals at its median range ``r`` from the camera (None without a viewpoint; the distance split
+    residuals at ``r``, the median range of its RANSAC inliers (None without a viewpoint; the distance split
     drops one an earlier separate measured). Degenerate scenes (fewer
     than 3 points, collinear points, no plane holding ``min_plane_fraction`` of the points) come back
     unchanged with a warning in the report; a table with no object on it comes back whole as the
@@ -318,16 +318,18 @@ def separate(
         # the inner bottom of a pot stands a few millimetres above the table
         # depth noise grows with the squared range (Khoshelham & Elberink, Sensors 12(2), 2012): the band
         # is 4 robust sigmas of range-normalised residuals, shrunk while the table holds most of it
+        reference = None  # the range the residuals are normalised to
         if cloud.viewpoint is not None:
             ranges = np.linalg.norm(points - cloud.viewpoint, axis=1)
-            growth = (ranges / np.median(ranges[on_plane])) ** 2
+            reference = float(np.median(ranges[on_plane]))
+            growth = (ranges / reference) ** 2
         else:
             growth = np.ones(len(points))
         plane, signed, on_plane = _fit_table(points, plane, on_plane, growth, plane_distance, iterations, seed)
-        # the table's depth noise, smooth error included (one robust sigma at its median range): the
+        # the table's depth noise, smooth error included (one robust sigma at the reference range): the
         # only surface known to be flat, so symmetry-complete can tell that error from empty space
         support_noise = {"sigma": 1.4826 * float(np.median(np.abs(signed[on_plane]) / growth[on_plane])),
-                         "range": float(np.median(ranges[on_plane])) if cloud.viewpoint is not None else None}
+                         "range": reference}
     rest = np.flatnonzero(~on_plane)
     if split == "convexity":
         rest = rest[_over_table(points, on_plane, rest, plane)]

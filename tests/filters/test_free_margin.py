@@ -67,6 +67,9 @@ def test_separate_measures_the_tables_noise_with_the_convexity_split_only():
     assert noise["range"] == pytest.approx(reference, rel=0.01)
     assert noise["sigma"] == pytest.approx(expected, rel=0.03)
     assert abs(np.median(np.abs(table[:, 2])) * 1.4826 - expected) > 0.08 * expected  # the normalisation matters here
+    # the sigma is the noise at the range it is given with: taken back to that very range, they agree
+    at_its_range = 1.4826 * np.median(np.abs(table[:, 2]) / (ranges / noise["range"]) ** 2)
+    assert noise["sigma"] == pytest.approx(at_its_range, rel=0.003)
     assert all(layer.meta["support_noise"] == noise for layer in layers)
     # the distance split measures no noise, and drops one an earlier separate measured on its plane
     again = separate(layers[0].replace(meta={**layers[0].meta, "support_noise": noise}), min_cluster_size=50)
