@@ -21,6 +21,7 @@ from scipy.spatial import cKDTree
 
 from symfilter.plugin.cloud import ATTRIBUTES, Cloud, Document
 from symfilter.plugin.io import kept_cwd, safe_name
+from symfilter.plugin.motion import affine_motion, moved_layer
 from symfilter.plugin.params import ParamError, parse_float, parse_int
 from symfilter.plugin.script import FilterError
 
@@ -312,6 +313,9 @@ class MeshLabStep:
                            for p in self.params}, "explain": [], "python_name": self.python_name}
 
 
+#: parameters that make a built-in go over every layer itself (Transform: Rotate's "apply to all layers")
+ALL_LAYER_FLAGS = ("alllayers", "apply_to_all", "toall")
+
 #: per-vertex attributes with a native MeshLab counterpart (not mirrored as custom scalars)
 SELECTION_ATTR, QUALITY_ATTR = (next(a.name for a in ATTRIBUTES.values() if a.meshlab == kind)
                                 for kind in ("selection", "quality"))
@@ -360,7 +364,7 @@ class MeshLabSession:
             mesh = meshset.mesh(mesh_id)
             dtypes = {key: np.dtype(dtype) for key, dtype in SCALAR_ATTRS.items() if _read_scalar(mesh, key) is not None}
             is_current = mesh_id == current
-            seen, meta = recorded.get(mesh_id, (None, {}))
+            seen, meta = recorded[mesh_id].now(mesh) if mesh_id in recorded else (None, {})
             seen = viewpoint if is_current and viewpoint is not None else seen
             session.layers[mesh_id] = _LayerInfo(_layer_name(mesh.label()) or "layer",
                                                  "object" if is_current else "aux",
@@ -409,6 +413,8 @@ class MeshLabSession:
         import pymeshlab
 
         targets = [i for i in self.mesh_ids() if self.layers[i].role == "object"]
+        if any(step.kwargs.get(flag) is True for flag in ALL_LAYER_FLAGS):
+            targets = targets[:1]  # the filter itself goes over every layer: once, as in MeshLab
         for target in targets:
             if not self.meshset.mesh_id_exists(target):
                 continue
@@ -420,6 +426,7 @@ class MeshLabSession:
                                       f"(layers: {self.describe()})")
             self.meshset.set_current_mesh(target)
             before = set(self.mesh_ids())
+            where_before = {i: self._vertices(i) for i in before}
             try:
                 with kept_cwd():
                     self.meshset.apply_filter(step.python_name, **step.kwargs)
@@ -427,6 +434,13 @@ class MeshLabSession:
                 message = " ".join(str(error).split())
                 raise FilterError(f"{where}: {message}") from None
             after = self.mesh_ids()
+            for moved_id in (i for i in after if i in where_before):
+                # a matrix moved the layer (pending or frozen): what it carries moves with it
+                motion = affine_motion(where_before[moved_id], self._vertices(moved_id))
+                if motion is not None:
+                    moved = self.layers[moved_id]
+                    viewpoint, meta = moved_layer(moved.viewpoint, moved.meta, *motion)
+                    self.layers[moved_id] = dataclasses.replace(moved, viewpoint=viewpoint, meta=meta)
             for new in (i for i in after if i not in before):
                 # a layer a filter creates inherits what the filter ran on (viewpoint, attributes)
                 self.layers[new] = dataclasses.replace(info, name=_layer_name(self.meshset.mesh(new).label()),
@@ -444,6 +458,9 @@ class MeshLabSession:
             self.layers = {i: self.layers[i] for i in after}
             if self.meshset.current_mesh().vertex_number() == 0:
                 raise FilterError(f"{where}: the layer is left empty")
+
+    def _vertices(self, mesh_id: int) -> np.ndarray:
+        return shown_vertices(self.meshset.mesh(mesh_id))
 
     def layer_summary(self) -> list[dict[str, Any]]:
         summary = []
@@ -515,20 +532,64 @@ def cloud_from_mesh(mesh, *, had_quality: bool = False, **fields: Any) -> Cloud:
     return cloud.with_attrs(**attrs) if attrs else cloud
 
 
+def shown_vertices(mesh) -> np.ndarray:
+    """(n, 3) vertices of a pymeshlab mesh where MeshLab shows them (its pending matrix applied)."""
+    if np.array_equal(np.asarray(mesh.transform_matrix()), np.eye(4)):
+        return np.array(mesh.vertex_matrix(), dtype=np.float64)
+    return np.array(mesh.transformed_vertex_matrix(), dtype=np.float64)
+
+
+#: vertices of a recorded mesh kept to tell later whether a matrix moved it (see :func:`_anchor`)
+ANCHOR_VERTICES = 256
+
+
+@dataclass(frozen=True)
+class _Recorded:
+    """What a MeshSet mesh cannot hold of the layer it was made from, and where some of its
+    vertices were then: a built-in run on the MeshSet by hand may move it."""
+
+    viewpoint: np.ndarray | None = None
+    meta: dict[str, Any] = field(default_factory=dict)
+    count: int = 0
+    anchor: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))
+
+    def now(self, mesh) -> tuple[np.ndarray | None, dict[str, Any]]:
+        """The viewpoint and metadata for ``mesh`` as it is now: moved with it when a matrix moved it."""
+        if mesh.vertex_number() == self.count and len(self.anchor):
+            motion = affine_motion(self.anchor, shown_vertices(mesh)[_anchor_ids(self.count)])
+            if motion is not None:
+                return moved_layer(self.viewpoint, self.meta, *motion)
+        return self.viewpoint, dict(self.meta)
+
+
+def _anchor_ids(count: int) -> np.ndarray:
+    return np.arange(0, count, max(1, count // ANCHOR_VERTICES))
+
+
+def _record(meshset, mesh_id: int, viewpoint: np.ndarray | None, meta: dict[str, Any]) -> None:
+    mesh = meshset.mesh(mesh_id)
+    count = mesh.vertex_number()
+    _RECORDED.setdefault(meshset, {})[mesh_id] = _Recorded(
+        None if viewpoint is None else np.asarray(viewpoint, dtype=np.float64), dict(meta), count,
+        shown_vertices(mesh)[_anchor_ids(count)])
+
+
 #: what a MeshSet mesh cannot hold of the layer :func:`add_layer` made it from (its viewpoint and
 #: metadata), per MeshSet and mesh id, so the next of our filters on that mesh finds them
-_RECORDED: "weakref.WeakKeyDictionary[Any, dict[int, tuple[np.ndarray | None, dict]]]" = weakref.WeakKeyDictionary()
+_RECORDED: "weakref.WeakKeyDictionary[Any, dict[int, _Recorded]]" = weakref.WeakKeyDictionary()
 
 
 def recorded_viewpoint(meshset, mesh_id: int) -> np.ndarray | None:
-    """The viewpoint recorded for mesh ``mesh_id`` (:func:`add_layer`, :func:`record_viewpoint`), or None."""
-    return _RECORDED.get(meshset, {}).get(mesh_id, (None, {}))[0]
+    """The viewpoint recorded for mesh ``mesh_id`` (:func:`add_layer`, :func:`record_viewpoint`), or None
+    (moved with the mesh when a matrix moved it since)."""
+    recorded = _RECORDED.get(meshset, {}).get(mesh_id)
+    return None if recorded is None else recorded.now(meshset.mesh(mesh_id))[0]
 
 
 def record_viewpoint(meshset, mesh_id: int, viewpoint: np.ndarray | None) -> None:
     """Remember the camera centre of mesh ``mesh_id`` (a loaded scan's, read from its file)."""
-    _, meta = _RECORDED.setdefault(meshset, {}).get(mesh_id, (None, {}))
-    _RECORDED[meshset][mesh_id] = (None if viewpoint is None else np.asarray(viewpoint, dtype=np.float64), meta)
+    recorded = _RECORDED.get(meshset, {}).get(mesh_id)
+    _record(meshset, mesh_id, viewpoint, {} if recorded is None else recorded.now(meshset.mesh(mesh_id))[1])
 
 
 def add_layer(meshset, cloud: Cloud) -> None:
@@ -539,7 +600,7 @@ def add_layer(meshset, cloud: Cloud) -> None:
     mesh = cloud.to_meshlab(**({} if quality is None else {"v_scalar_array": ATTRIBUTES[QUALITY_ATTR].array(quality)}))
     meshset.add_mesh(mesh, safe_name(cloud.name))
     added = meshset.current_mesh()
-    _RECORDED.setdefault(meshset, {})[meshset.current_mesh_id()] = (cloud.viewpoint, dict(cloud.meta))
+    _record(meshset, meshset.current_mesh_id(), cloud.viewpoint, cloud.meta)
     # attributes must be added after add_mesh (adding them before makes saving segfault)
     for key, values in cloud.attrs.items():
         if key != QUALITY_ATTR:
