@@ -239,9 +239,10 @@ def separate(
     object's index, -1 outside objects. Every layer carries ``meta["support_plane"] = [a, b, c, d]``
     (unit normal, ``n·x + d = 0``, the normal pointing to the camera, or to the objects when the
     viewpoint is unknown) so later filters can close the unseen bottom; with ``split="convexity"``
-    also ``meta["support_noise"] = {"sigma": s, "range": r}``, one robust sigma of the table's
-    residuals at ``r``, the median range of its RANSAC inliers (None without a viewpoint; the distance split
-    drops one an earlier separate measured). Degenerate scenes (fewer
+    also ``meta["support_noise"] = {"sigma": s, "range": r}``, one robust sigma of the table's depth
+    error along the line of sight (its residuals over |cos| of the ray's angle to its normal) at ``r``,
+    the median range of its RANSAC inliers (without a viewpoint ``r`` is None and ``s`` the residuals'
+    own sigma; the distance split drops one an earlier separate measured). Degenerate scenes (fewer
     than 3 points, collinear points, no plane holding ``min_plane_fraction`` of the points) come back
     unchanged with a warning in the report; a table with no object on it comes back whole as the
     ``support`` layer (``object`` -1 everywhere), so that the filters after it leave it as it is.
@@ -320,15 +321,21 @@ def separate(
         # is 4 robust sigmas of range-normalised residuals, shrunk while the table holds most of it
         reference = None  # the range the residuals are normalised to
         if cloud.viewpoint is not None:
-            ranges = np.linalg.norm(points - cloud.viewpoint, axis=1)
+            rays = points - cloud.viewpoint
+            ranges = np.linalg.norm(rays, axis=1)
             reference = float(np.median(ranges[on_plane]))
             growth = (ranges / reference) ** 2
         else:
             growth = np.ones(len(points))
         plane, signed, on_plane = _fit_table(points, plane, on_plane, growth, plane_distance, iterations, seed)
         # the table's depth noise, smooth error included (one robust sigma at the reference range): the
-        # only surface known to be flat, so symmetry-complete can tell that error from empty space
-        support_noise = {"sigma": 1.4826 * float(np.median(np.abs(signed[on_plane]) / growth[on_plane])),
+        # only surface known to be flat, so symmetry-complete can tell that error from empty space; an
+        # error along the ray moves a point off the table by |cos| of the ray's angle to its normal only
+        slant = np.ones(len(points))
+        if cloud.viewpoint is not None:
+            slant = np.maximum(np.abs(rays @ plane[:3]) / np.maximum(ranges, 1e-12), 1e-6)
+        support_noise = {"sigma": 1.4826 * float(np.median(np.abs(signed[on_plane])
+                                                           / (growth[on_plane] * slant[on_plane]))),
                          "range": reference}
     rest = np.flatnonzero(~on_plane)
     if split == "convexity":

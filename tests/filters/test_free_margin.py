@@ -60,15 +60,17 @@ def test_separate_measures_the_tables_noise_with_the_convexity_split_only():
     noise = layers[0].meta["support_noise"]
     table = cloud.points[on_table]
     ranges = np.linalg.norm(table - cloud.viewpoint, axis=1)
-    # one robust sigma of the residuals taken back to the table's median range, where the noise is
-    # 0.001 * median^2 along the ray, |cos| of the ray's angle to the table along its normal
+    # the depth noise along the ray at the table's median range: 0.001 * median^2; off the table it moves
+    # a point by |cos| of the ray's angle to the table's normal only (0.1-0.6 here)
     reference = np.median(ranges)
-    expected = 1.4826 * np.median(np.abs(table[:, 2]) / (ranges / reference) ** 2)
+    slant = np.abs(table - cloud.viewpoint)[:, 2] / ranges
     assert noise["range"] == pytest.approx(reference, rel=0.01)
-    assert noise["sigma"] == pytest.approx(expected, rel=0.03)
-    assert abs(np.median(np.abs(table[:, 2])) * 1.4826 - expected) > 0.08 * expected  # the normalisation matters here
+    assert noise["sigma"] == pytest.approx(0.001 * reference ** 2, rel=0.05)
+    along_normal = 1.4826 * np.median(np.abs(table[:, 2]) / (ranges / reference) ** 2)
+    assert along_normal < 0.7 * noise["sigma"]  # the slant matters here
+    assert abs(1.4826 * np.median(np.abs(table[:, 2]) / slant) - noise["sigma"]) > 0.08 * noise["sigma"]  # and the range
     # the sigma is the noise at the range it is given with: taken back to that very range, they agree
-    at_its_range = 1.4826 * np.median(np.abs(table[:, 2]) / (ranges / noise["range"]) ** 2)
+    at_its_range = 1.4826 * np.median(np.abs(table[:, 2]) / (slant * (ranges / noise["range"]) ** 2))
     assert noise["sigma"] == pytest.approx(at_its_range, rel=0.003)
     assert all(layer.meta["support_noise"] == noise for layer in layers)
     # the distance split measures no noise, and drops one an earlier separate measured on its plane
