@@ -331,9 +331,10 @@ def separate(
         # the table's depth noise, smooth error included (one robust sigma at the reference range): the
         # only surface known to be flat, so symmetry-complete can tell that error from empty space; an
         # error along the ray moves a point off the table by |cos| of the ray's angle to its normal only
+        # (taken as at least MIN_SLANT: at grazing rays the table's own roughness is what shows)
         slant = np.ones(len(points))
         if cloud.viewpoint is not None:
-            slant = np.maximum(np.abs(rays @ plane[:3]) / np.maximum(ranges, 1e-12), 1e-6)
+            slant = np.maximum(np.abs(rays @ plane[:3]) / np.maximum(ranges, 1e-12), MIN_SLANT)
         support_noise = {"sigma": 1.4826 * float(np.median(np.abs(signed[on_plane])
                                                            / (growth[on_plane] * slant[on_plane]))),
                          "range": reference}
@@ -392,6 +393,11 @@ def separate(
         layers.append(tagged.select(unassigned).replace(name="unassigned", role="aux", meta=meta))
     layers[0] = layers[0].with_meta(report=report)
     return layers
+
+
+#: Least |cos| of a ray's angle to the table's normal by which its residual is taken back along the ray
+#: (73 degrees off the normal): a 1 mm rough table seen at 85 degrees would read as 12 mm of depth noise.
+MIN_SLANT = 0.3
 
 
 def _fit_table(points: np.ndarray, plane: np.ndarray, on_plane: np.ndarray, growth: np.ndarray,

@@ -415,6 +415,9 @@ class MeshLabSession:
         targets = [i for i in self.mesh_ids() if self.layers[i].role == "object"]
         if any(step.kwargs.get(flag) is True for flag in ALL_LAYER_FLAGS):
             targets = targets[:1]  # the filter itself goes over every layer: once, as in MeshLab
+        # where every layer is, to tell after each run whether a matrix moved it (vertices are read
+        # again only for a layer whose count, matrix or bounding box changed)
+        positions = {i: (self._fingerprint(i), self._vertices(i)) for i in self.mesh_ids()}
         for target in targets:
             if not self.meshset.mesh_id_exists(target):
                 continue
@@ -426,7 +429,6 @@ class MeshLabSession:
                                       f"(layers: {self.describe()})")
             self.meshset.set_current_mesh(target)
             before = set(self.mesh_ids())
-            where_before = {i: self._vertices(i) for i in before}
             try:
                 with kept_cwd():
                     self.meshset.apply_filter(step.python_name, **step.kwargs)
@@ -434,9 +436,15 @@ class MeshLabSession:
                 message = " ".join(str(error).split())
                 raise FilterError(f"{where}: {message}") from None
             after = self.mesh_ids()
-            for moved_id in (i for i in after if i in where_before):
+            for moved_id in after:
+                fingerprint = self._fingerprint(moved_id)
+                known = positions.get(moved_id)
+                if known is not None and known[0] == fingerprint:
+                    continue
+                vertices = self._vertices(moved_id)
+                positions[moved_id] = (fingerprint, vertices)
                 # a matrix moved the layer (pending or frozen): what it carries moves with it
-                motion = affine_motion(where_before[moved_id], self._vertices(moved_id))
+                motion = None if known is None else affine_motion(known[1], vertices)
                 if motion is not None:
                     moved = self.layers[moved_id]
                     viewpoint, meta = moved_layer(moved.viewpoint, moved.meta, *motion)
@@ -461,6 +469,14 @@ class MeshLabSession:
 
     def _vertices(self, mesh_id: int) -> np.ndarray:
         return shown_vertices(self.meshset.mesh(mesh_id))
+
+    def _fingerprint(self, mesh_id: int) -> tuple:
+        """What changes, cheaply read, when a filter moves or changes a mesh's vertices: their count,
+        its pending matrix and its bounding box (MeshLab updates the box after every filter)."""
+        mesh = self.meshset.mesh(mesh_id)
+        box = mesh.bounding_box()
+        return (mesh.vertex_number(), np.asarray(mesh.transform_matrix()).tobytes(),
+                np.asarray(box.min()).tobytes(), np.asarray(box.max()).tobytes())
 
     def layer_summary(self) -> list[dict[str, Any]]:
         summary = []

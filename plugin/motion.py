@@ -11,6 +11,8 @@ import numpy as np
 
 #: A change is a matrix when every vertex lands within this share of the layer's size of its image.
 AFFINE_TOLERANCE = 1e-6
+#: Fewest vertices on which a general matrix (12 numbers) is fitted and tested; fewer: a similarity.
+MIN_AFFINE_VERTICES = 8
 
 
 def affine_motion(before: np.ndarray, after: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
@@ -19,20 +21,27 @@ def affine_motion(before: np.ndarray, after: np.ndarray) -> tuple[np.ndarray, np
 
     Least squares over all vertices; a flat layer (its points on one plane) fixes no matrix across
     that plane, so there the closest rotation with a uniform scale is taken (Umeyama, PAMI 1991)."""
-    if before.shape != after.shape or len(before) < 3 or np.array_equal(before, after):
+    if (before.shape != after.shape or len(before) < 3 or np.array_equal(before, after)
+            or not (np.isfinite(before).all() and np.isfinite(after).all())):
         return None
     centre, target = before.mean(axis=0), after.mean(axis=0)
     local, moved = before - centre, after - target
     size = max(float(np.ptp(before, axis=0).max()), float(np.ptp(after, axis=0).max()), 1e-300)
     spread = np.linalg.svd(local, compute_uv=False)
-    if spread[-1] > 1e-6 * spread[0]:
+    if len(before) >= MIN_AFFINE_VERTICES and spread[-1] > 1e-6 * spread[0]:
         linear = np.linalg.lstsq(local, moved, rcond=None)[0].T
     else:
+        # too few vertices to test a general matrix (4 fit any change exactly), or a flat layer, which
+        # fixes none across its plane: a rotation with a uniform scale (a flat layer's mirror image
+        # across its own plane cannot be told from its turn, and is taken as the turn)
         u, sigma, vt = np.linalg.svd(moved.T @ local)
         sign = np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt)) or 1.0])
         scale = float(np.trace(np.diag(sigma) @ sign) / max(float((local ** 2).sum()), 1e-300))
         linear = scale * (u @ sign @ vt)
-    if not np.all(np.isfinite(linear)) or abs(np.linalg.det(linear)) < 1e-12:
+    if not np.all(np.isfinite(linear)):
+        return None
+    stretch = np.linalg.svd(linear, compute_uv=False)
+    if stretch[-1] <= 1e-9 * stretch[0]:  # flattened: nothing the layer carried can follow it
         return None
     offset = target - linear @ centre
     if np.abs(before @ linear.T + offset - after).max() > AFFINE_TOLERANCE * size:
@@ -61,10 +70,14 @@ def moved_layer(viewpoint: np.ndarray | None, meta: dict[str, Any], linear: np.n
 
     Moved: ``support_plane`` [a, b, c, d], ``planes`` and ``symmetry_planes`` ({"normal", "d",
     "centroid" / "point"}), ``corners`` (k, 3), ``rotation_axis`` ({"direction", "point"}) and
-    ``support_noise``'s lengths (by the mean scale). Other keys are kept as they are."""
+    ``support_noise``'s lengths (by the scale of a similarity; a stretch that is none drops it: the
+    depth noise of one axis is no longer that of another). Other keys are kept as they are."""
     viewpoint = None if viewpoint is None else np.asarray(_point(viewpoint, linear, offset))
-    scale = abs(float(np.linalg.det(linear))) ** (1.0 / 3.0)
+    stretch = np.linalg.svd(linear, compute_uv=False)
+    scale = float(stretch.mean())
     meta = dict(meta)
+    if stretch[-1] < (1.0 - 1e-6) * stretch[0]:
+        meta.pop("support_noise", None)
     try:
         if meta.get("support_plane") is not None:
             plane = np.asarray(meta["support_plane"], dtype=np.float64).reshape(4)

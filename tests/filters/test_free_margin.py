@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from symfilter.filters import separate, symmetry_complete
+from symfilter.filters.separate import MIN_SLANT
 from symfilter.filters._view import FREE, HIDDEN, SURFACE, UNSURE, DepthView
 from symfilter.plugin import Cloud
 
@@ -61,13 +62,13 @@ def test_separate_measures_the_tables_noise_with_the_convexity_split_only():
     table = cloud.points[on_table]
     ranges = np.linalg.norm(table - cloud.viewpoint, axis=1)
     # the depth noise along the ray at the table's median range: 0.001 * median^2; off the table it moves
-    # a point by |cos| of the ray's angle to the table's normal only (0.1-0.6 here)
+    # a point by |cos| of the ray's angle to the table's normal only (0.24-0.44 here, taken as >= 0.3)
     reference = np.median(ranges)
-    slant = np.abs(table - cloud.viewpoint)[:, 2] / ranges
+    slant = np.maximum(np.abs(table - cloud.viewpoint)[:, 2] / ranges, MIN_SLANT)
     assert noise["range"] == pytest.approx(reference, rel=0.01)
-    assert noise["sigma"] == pytest.approx(0.001 * reference ** 2, rel=0.05)
+    assert noise["sigma"] == pytest.approx(0.001 * reference ** 2, rel=0.1)
     along_normal = 1.4826 * np.median(np.abs(table[:, 2]) / (ranges / reference) ** 2)
-    assert along_normal < 0.7 * noise["sigma"]  # the slant matters here
+    assert along_normal < 0.4 * noise["sigma"]  # the slant matters here
     assert abs(1.4826 * np.median(np.abs(table[:, 2]) / slant) - noise["sigma"]) > 0.08 * noise["sigma"]  # and the range
     # the sigma is the noise at the range it is given with: taken back to that very range, they agree
     at_its_range = 1.4826 * np.median(np.abs(table[:, 2]) / (slant * (ranges / noise["range"]) ** 2))
@@ -77,6 +78,16 @@ def test_separate_measures_the_tables_noise_with_the_convexity_split_only():
     again = separate(layers[0].replace(meta={**layers[0].meta, "support_noise": noise}), min_cluster_size=50)
     assert all("support_noise" not in layer.meta for layer in again)
     assert "support_noise" not in separate(cloud, min_cluster_size=50)[0].meta
+
+
+def test_a_rough_table_seen_at_grazing_rays_is_not_read_as_huge_depth_noise():
+    """1 mm of roughness along the table's normal, no depth noise, a camera 35 cm over the table 3.5 m
+    away (|cos| 0.06-0.1): the residuals over |cos| would say 12.5 mm; at least MIN_SLANT bounds it."""
+    cloud, on_table = scene(noise=0.0, camera=np.array([-2.5, -2.5, 0.35]))
+    rough = cloud.points.copy()
+    rough[on_table, 2] += np.random.default_rng(0).normal(0, 0.001, int(on_table.sum()))
+    noise = separate(cloud.replace(points=rough), split="convexity", min_cluster_size=100)[0].meta["support_noise"]
+    assert noise["sigma"] < 1.2 * 0.001 / MIN_SLANT
 
 
 def test_symmetry_complete_sets_its_margin_from_the_supports_noise_at_the_objects_range():

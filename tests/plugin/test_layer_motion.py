@@ -56,6 +56,23 @@ def test_no_motion_is_read_into_a_smoothing_or_an_unchanged_layer():
     assert affine_motion(points, points.copy()) is None
     assert affine_motion(points, points + np.random.default_rng(2).normal(scale=1e-3, size=points.shape)) is None
     assert affine_motion(points, points[:-1]) is None
+    assert affine_motion(points, points[::-1]) is None  # the same points, reordered
+    broken = points.copy()
+    broken[7, 0] = np.nan
+    assert affine_motion(broken, broken + 1.0) is None and affine_motion(points, broken) is None
+    # four vertices fit any change with a general matrix exactly: only a similarity is read into so few
+    four = points[:4]
+    assert affine_motion(four, np.c_[four[:, 0] ** 2, four[:, 1] ** 3, four[:, 2]]) is None
+    assert affine_motion(four, four @ _rotation_z(30.0).T + 2.0) is not None
+
+
+def test_a_tiny_scale_is_a_matrix_and_a_stretch_drops_the_support_noise():
+    points = np.random.default_rng(3).normal(size=(100, 3))
+    linear, _ = affine_motion(points, 1e-5 * points)
+    np.testing.assert_allclose(linear, 1e-5 * np.eye(3), rtol=1e-9, atol=1e-15)
+    meta = {"support_noise": {"sigma": 0.002, "range": 1.0}, "support_plane": [0.0, 0.0, 1.0, 0.0]}
+    assert "support_noise" not in moved_layer(None, meta, np.diag([1.0, 1.0, 3.0]), np.zeros(3))[1]
+    assert moved_layer(None, meta, 1e-5 * np.eye(3), np.zeros(3))[1]["support_noise"]["sigma"] == pytest.approx(2e-8)
 
 
 def test_the_metadata_moves_with_the_points_and_the_camera_stays_on_the_planes_side():
@@ -80,6 +97,17 @@ def test_the_metadata_moves_with_the_points_and_the_camera_stays_on_the_planes_s
     np.testing.assert_allclose(moved["rotation_axis"]["point"], [1.0, 2.0, 0.0], atol=1e-12)
     assert moved["support_noise"] == pytest.approx({"sigma": 0.004, "range": 3.0})
     assert moved["grid"] == [640, 480] and meta["support_plane"] == [0.0, 0.0, 1.0, -1.0]  # the input is untouched
+
+
+def test_a_builtin_that_leaves_nan_vertices_fails_nothing_after_it(tmp_path):
+    """x / (x - x) makes NaN coordinates; the next built-in's motion check used to raise (SVD did not converge)."""
+    chain = tmp_path / "nan.mlx"
+    chain.write_text((SAMPLES / "chains" / "tabletop.mlx").read_text().replace("</FilterScript>", (
+        ' <filter name="Per Vertex Geometric Function"><Param name="x" type="RichString" value="x/(x-x)"/>'
+        '<Param name="y" type="RichString" value="y"/><Param name="z" type="RichString" value="z"/>'
+        '<Param name="onselected" type="RichBool" value="false"/></filter>\n' + _rotate(10.0) + "</FilterScript>")))
+    result = CliRunner().invoke(main, ["run", str(chain), str(SCENE), "-o", str(tmp_path / "out")])
+    assert result.exit_code == 0, result.output
 
 
 def _chain(tmp_path: Path, name: str, rotate_after_separate: str, rotate_at_end: str = "") -> Path:
