@@ -313,8 +313,13 @@ class MeshLabStep:
                            for p in self.params}, "explain": [], "python_name": self.python_name}
 
 
-#: parameters that make a built-in go over every layer itself (Transform: Rotate's "apply to all layers")
-ALL_LAYER_FLAGS = ("alllayers", "apply_to_all", "toall")
+#: parameters that make a built-in go over every (visible) layer itself (Transform: Rotate's "apply to
+#: all layers", Screened Poisson's "merge all visible layers"): it then runs once, as in MeshLab
+ALL_LAYER_FLAGS = ("alllayers", "apply_to_all", "toall", "visiblelayer", "allvisiblemesh")
+#: built-ins that always work on every visible layer at once
+ALL_LAYER_FILTERS = ("generate_by_merging_visible_meshes", "compute_matrix_by_mesh_global_alignment")
+#: built-ins whose output layer merges the visible layers: its attributes come from all of them
+MERGING_FILTERS = ("generate_by_merging_visible_meshes",)
 
 #: per-vertex attributes with a native MeshLab counterpart (not mirrored as custom scalars)
 SELECTION_ATTR, QUALITY_ATTR = (next(a.name for a in ATTRIBUTES.values() if a.meshlab == kind)
@@ -331,6 +336,7 @@ class _LayerInfo:
     meta: dict[str, Any] = field(default_factory=dict)
     attr_dtypes: dict[str, Any] = field(default_factory=dict)  # attrs mirrored as custom scalars
     origin: Cloud | None = None  # the layer as it entered: attrs move by nearest vertex when vertices change
+    lineage: int = -1  # the mesh it descends from as it entered (a copy or a sample has its source's)
 
 
 class MeshLabSession:
@@ -368,7 +374,7 @@ class MeshLabSession:
             seen = viewpoint if is_current and viewpoint is not None else seen
             session.layers[mesh_id] = _LayerInfo(_layer_name(mesh.label()) or "layer",
                                                  "object" if is_current else "aux",
-                                                 seen, dict(meta), attr_dtypes=dtypes)
+                                                 seen, dict(meta), attr_dtypes=dtypes, lineage=mesh_id)
         return session
 
     def flow(self):
@@ -401,7 +407,8 @@ class MeshLabSession:
             mesh_id = self.meshset.current_mesh_id()
             self.layers[mesh_id] = _LayerInfo(
                 cloud.name, cloud.role, cloud.viewpoint, dict(cloud.meta),
-                {k: v.dtype for k, v in cloud.attrs.items() if k not in (SELECTION_ATTR, QUALITY_ATTR)}, cloud)
+                {k: v.dtype for k, v in cloud.attrs.items() if k not in (SELECTION_ATTR, QUALITY_ATTR)}, cloud,
+                lineage=mesh_id)
         ids = self.mesh_ids()
         if ids:
             self.meshset.set_current_mesh(ids[min(max(doc.current, 0), len(ids) - 1)])
@@ -413,7 +420,8 @@ class MeshLabSession:
         import pymeshlab
 
         targets = [i for i in self.mesh_ids() if self.layers[i].role == "object"]
-        if any(step.kwargs.get(flag) is True for flag in ALL_LAYER_FLAGS):
+        once = step.python_name in ALL_LAYER_FILTERS or any(step.kwargs.get(flag) is True for flag in ALL_LAYER_FLAGS)
+        if once:
             targets = targets[:1]  # the filter itself goes over every layer: once, as in MeshLab
         # where every layer is, to tell after each run whether a matrix moved it (vertices are read
         # again only for a layer whose count, matrix or bounding box changed)
@@ -428,7 +436,9 @@ class MeshLabSession:
                     raise FilterError(f"{where}: {step.written_name(key)} names mesh {step.kwargs[key]}, which does not exist "
                                       f"(layers: {self.describe()})")
             self.meshset.set_current_mesh(target)
-            before = set(self.mesh_ids())
+            order = self.mesh_ids()
+            before = set(order)
+            merged_origin = self._union() if step.python_name in MERGING_FILTERS else None
             try:
                 with kept_cwd():
                     self.meshset.apply_filter(step.python_name, **step.kwargs)
@@ -456,19 +466,54 @@ class MeshLabSession:
             if not after:
                 raise FilterError(f"{where}: no layer is left")
             current = self.meshset.current_mesh_id()
-            if current != target:
-                # MeshLab moved the current layer (new layer, deleted mesh): it carries on as the object
+            if current not in before:
+                # a layer the filter made is current (a copy, a sample, a merge): it carries on as the object
                 moved = self.layers[current]
-                self.layers[current] = dataclasses.replace(moved, name=info.name, role=info.role)
+                self.layers[current] = dataclasses.replace(
+                    moved, name=info.name, role=info.role,
+                    **({"origin": merged_origin, "attr_dtypes": {**moved.attr_dtypes, **self._union_dtypes()}}
+                       if merged_origin is not None else {}))
                 if target in after:
                     self.layers[target] = dataclasses.replace(
                         info, name=_layer_name(self.meshset.mesh(target).label()) or info.name, role="aux")
+                if once:
+                    # it went over every layer (a merge, a reconstruction of all visible layers): its result
+                    # is the one object, the table in it; the layers it read stay as MeshLab keeps them
+                    for other in after:
+                        if other != current and self.layers[other].role in ("object", "support"):
+                            self.layers[other] = dataclasses.replace(self.layers[other], role="aux")
+            elif target not in after:
+                # the object layer was deleted. With one object layer the chain is MeshLab's own: the layer
+                # MeshLab makes current carries on. With several (after separate), each object's layers
+                # are their own MeshSet: the one of its lineage that takes the deleted one's place, else
+                # its first, carries on (Duplicate or Poisson-disk, then Delete Current Mesh, gives every
+                # object back); another object's layer, or the table, stays what it is
+                heir = current if len(targets) == 1 else _heir([i for i in order if self.layers[i].lineage == info.lineage],
+                                                              target, after)
+                if heir is not None:
+                    self.layers[heir] = dataclasses.replace(self.layers[heir], name=info.name, role=info.role)
+            elif current != target:
+                # MeshLab made another layer current: it carries on as the object
+                moved = self.layers[current]
+                self.layers[current] = dataclasses.replace(moved, name=info.name, role=info.role)
+                self.layers[target] = dataclasses.replace(
+                    info, name=_layer_name(self.meshset.mesh(target).label()) or info.name, role="aux")
+            elif merged_origin is not None:
+                self.layers[target] = dataclasses.replace(info, origin=merged_origin,
+                                                          attr_dtypes={**info.attr_dtypes, **self._union_dtypes()})
             self.layers = {i: self.layers[i] for i in after}
             if self.meshset.current_mesh().vertex_number() == 0:
                 raise FilterError(f"{where}: the layer is left empty")
 
     def _vertices(self, mesh_id: int) -> np.ndarray:
         return shown_vertices(self.meshset.mesh(mesh_id))
+
+    def _union(self) -> Cloud:
+        """Every layer as it is now, in one Cloud (where a merge's vertices take their attributes from)."""
+        return Cloud.concat([self.cloud(i) for i in self.mesh_ids()])
+
+    def _union_dtypes(self) -> dict[str, Any]:
+        return {k: v for i in self.mesh_ids() for k, v in self.layers[i].attr_dtypes.items()}
 
     def _fingerprint(self, mesh_id: int) -> tuple:
         """What changes, cheaply read, when a filter moves or changes a mesh's vertices: their count,
@@ -513,6 +558,17 @@ class MeshLabSession:
                     nearest = cKDTree(origin.points).query(cloud.points)[1]
                 attrs[key] = origin.attrs[key][nearest]
         return cloud.replace(attrs=attrs)
+
+
+def _heir(family: list[int], deleted: int, after: list[int]) -> int | None:
+    """The layer of ``family`` (ids in MeshSet order, ``deleted`` among them) that MeshLab would make
+    current on deleting ``deleted`` in a MeshSet of that family alone: the one now at its place, else
+    the first; None when no other one is left."""
+    position = family.index(deleted)
+    left = [i for i in family if i != deleted and i in after]
+    if not left:
+        return None
+    return left[position] if position < len(left) else left[0]
 
 
 def _layer_name(label: str) -> str:
@@ -671,10 +727,12 @@ class LayerModel:
         if effect is None or self.ids is None:
             return
         if effect.get("deletes") == "current":
+            position = self.ids.index(self.current)
             self.ids.remove(self.current)
             if not self.ids:
                 raise ParamError("deletes the only layer, and MeshLab then has no current mesh")
-            self.current = self.ids[-1]  # MeshLab makes the last layer current
+            # MeshLab makes current the layer that now holds the deleted one's place, else the first
+            self.current = self.ids[position] if position < len(self.ids) else self.ids[0]
             return
         adds = effect.get("adds", 0)
         if adds == "unknown":

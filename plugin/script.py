@@ -73,7 +73,10 @@ class Step:
 
     def run(self, doc: Document) -> tuple[Document, dict[str, Any]]:
         layers, explained = [], []
-        for layer in doc.layers:
+        current = 0  # the current layer stays current; processed, its first output is
+        for position, layer in enumerate(doc.layers):
+            if position == doc.current:
+                current = len(layers)
             if layer.role != "object":
                 layers.append(layer)
                 continue
@@ -91,7 +94,7 @@ class Step:
                 if out.viewpoint is None and layer.viewpoint is not None:
                     out = out.replace(viewpoint=layer.viewpoint)
                 layers.append(out.replace(meta=meta))
-        doc = Document(layers, current=max(0, len(layers) - 1), source=doc.source)
+        doc = Document(layers, current=min(current, max(0, len(layers) - 1)), source=doc.source)
         return doc, {"params": _jsonable(self.args), "explain": explained}
 
 

@@ -60,6 +60,15 @@ def sample_then_hausdorff(ms):
     ms.get_hausdorff_distance(sampledmesh=1, targetmesh=0, savesample=True, samplenum=300)
 
 
+def copies_deleted_then_hausdorff(ms):
+    # deleting the current layer makes current the one now at its place, else the first (not the last)
+    for _ in range(3):
+        ms.generate_copy_of_current_mesh()
+    ms.delete_current_mesh()
+    ms.delete_current_mesh()
+    ms.get_hausdorff_distance(sampledmesh=1, targetmesh=2, samplenum=300)
+
+
 #: recipe name -> (recipe, inputs it applies to: "mesh" (the mug) and/or "points" (box.ply))
 CHAINS = {
     "select_then_delete": (select_then_delete, ("mesh",)),
@@ -69,6 +78,7 @@ CHAINS = {
     "sample_delete_then_clean": (sample_delete_then_clean, ("mesh", "points")),
     "aspect_ratio_colorized": (aspect_ratio_colorized, ("mesh",)),
     "sample_then_hausdorff": (sample_then_hausdorff, ("mesh", "points")),
+    "copies_deleted_then_hausdorff": (copies_deleted_then_hausdorff, ("points",)),
 }
 
 
