@@ -100,10 +100,12 @@ def run_chain_on_meshset(meshset, chain, *, keep_input: bool = True, viewpoint=N
     of our filters runs, its outputs replace the layers. ``viewpoint`` as in :func:`apply_filter`.
     Returns the per-filter report entries.
     """
+    from symfilter.plugin.meshlab import LayerModel
     from symfilter.plugin.mlx import Chain, read_mlx
 
     if not isinstance(chain, Chain):
-        chain = read_mlx(chain)
+        # its mesh ids are those of this MeshSet, not of one loaded scan
+        chain = read_mlx(chain, LayerModel.of_meshset(meshset) if not keep_input else None)
     return _run(meshset, chain.steps, keep_input=keep_input, viewpoint=viewpoint).reports
 
 
@@ -136,6 +138,13 @@ def _meshset_class():
 
         def run_chain(self, chain, **options):
             return run_chain_on_meshset(self, chain, **options)
+
+        def mesh(self, *args, **params):
+            """pymeshlab's ``mesh(id)`` (a mesh of the set); without an id, our ``mesh`` filter
+            (``ms.mesh(method="poisson")``), whose name pymeshlab's method would otherwise hide."""
+            if args or "id" in params:
+                return super().mesh(*args, **params)
+            return apply_filter(self, "mesh", **params)
 
         def load_new_mesh(self, file_name, *args, **kwargs):
             """pymeshlab's loader; the file's viewpoint (PLY comment, PCD ``VIEWPOINT``) is kept for our filters."""

@@ -36,8 +36,9 @@ import numpy as np
 
 from symfilter.plugin.cloud import Cloud, Document
 from symfilter.plugin.engine import Engine, result_cloud  # noqa: F401  (result_cloud: importable from here)
-from symfilter.plugin.io import (DEFAULT_MAX_FILE_MB, DEFAULT_MAX_POINTS, DEPTH_SUFFIX, ScanError, is_depth_frame,
-                                 is_depth_png, is_scan_file, load_scan, ply_bytes, safe_name)
+from symfilter.plugin.io import (DEFAULT_MAX_FILE_MB, DEFAULT_MAX_POINTS, DEPTH_SUFFIX, ScanError, frame_files,
+                                 is_depth_frame, is_depth_png, is_scan_file, load_scan, ply_bytes, safe_name,
+                                 shown_path)
 from symfilter.plugin.mlx import Chain, parse_mlx
 from symfilter.plugin.script import FilterError
 
@@ -142,6 +143,16 @@ def file_sha256(path: str | os.PathLike) -> str:
     return digest.hexdigest()
 
 
+def input_sha256(path: str | os.PathLike, camera: dict[str, float] | None = None) -> str:
+    """The input's hash: its file's, and for a depth frame also its camera_params.json's and colour
+    image's (a changed intrinsic or colour must run the frame again under --resume)."""
+    digest = file_sha256(path)
+    if not is_depth_frame(Path(path), camera):
+        return digest
+    parts = [digest] + [f"{companion.name} {file_sha256(companion)}" for companion in frame_files(Path(path))]
+    return hashlib.sha256("\n".join(parts).encode()).hexdigest()
+
+
 def chain_sha256(chain: Chain) -> str:
     """The hash of the chain as the workers run it (its canonical .mlx, not the file's spelling)."""
     return hashlib.sha256(chain.to_mlx().encode()).hexdigest()
@@ -223,7 +234,7 @@ def build_outputs(path: Path, stem: str, chain: Chain, *, chain_hash: str | None
             warnings.simplefilter("ignore", DeprecationWarning)
             warnings.simplefilter("ignore", PendingDeprecationWarning)
             cloud = load_scan(path, max_file_mb=max_file_mb, max_points=max_points, camera=camera)
-            input_hash = file_sha256(path)
+            input_hash = input_sha256(path, camera)
             run = Engine(chain).run(Document([cloud.replace(name=stem)], source=str(path)), progress=progress)
             doc, entries, result = run.document, run.reports, run.result()
         payload = {  # everything is serialised before anything is written
@@ -365,7 +376,7 @@ def completed_outcome(path: Path, stem: str, out_dir: Path, chain_hash: str,
         if not (layers.is_dir() and ply.is_file() and mlp.is_file() and report_path.is_file()):
             return None
         report = json.loads(report_path.read_text())
-        if report.get("chain_sha256") != chain_hash or report.get("input_sha256") != file_sha256(path):
+        if report.get("chain_sha256") != chain_hash or report.get("input_sha256") != input_sha256(path, camera):
             return None
         if (report.get("camera_options") or None) != _camera_of(path, camera):
             return None
@@ -913,12 +924,13 @@ class _Progress:
 
     def done(self, outcome: ScanOutcome) -> None:
         self.finished += 1
+        shown = shown_path(outcome.path)
         if outcome.skipped:
-            text = f"{outcome.path}: skipped, outputs up to date"
+            text = f"{shown}: skipped, outputs up to date"
         elif outcome.ok:
-            text = f"{outcome.path}: ok, {outcome.points_in} -> {outcome.points_out} points, {outcome.seconds:.2f} s"
+            text = f"{shown}: ok, {outcome.points_in} -> {outcome.points_out} points, {outcome.seconds:.2f} s"
         else:
-            text = f"{outcome.path}: error: {outcome.message}"
+            text = f"{shown}: error: {outcome.message}"
         self._emit(f"{self.bar()} {text}" if self.tty else text, True)
         for notice in outcome.notices:
             self._emit(notice, True)
@@ -929,7 +941,7 @@ def summary_table(outcomes: list[ScanOutcome]) -> str:
     rows = [("scan", "status", "points in", "points out", "seconds")]
     for o in outcomes:
         status = "skipped" if o.skipped else "ok" if o.ok else "FAILED"
-        rows.append((o.stem, status, str(o.points_in) if o.ok else "-",
+        rows.append((shown_path(o.stem), status, str(o.points_in) if o.ok else "-",
                      str(o.points_out) if o.ok else "-", "-" if o.skipped else f"{o.seconds:.2f}"))
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     lines = ["  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip() for row in rows]

@@ -178,6 +178,32 @@ def read_intrinsics(path: str | os.PathLike, require: bool = True) -> dict[str, 
     return found
 
 
+def colour_sibling(depth_path: Path) -> Path | None:
+    """``NAME-color.png`` beside ``NAME-depth.png``, when it exists."""
+    if not depth_path.name.lower().endswith(DEPTH_SUFFIX):
+        return None
+    sibling = depth_path.with_name(depth_path.name[: -len(DEPTH_SUFFIX)] + COLOR_SUFFIX)
+    return sibling if sibling.is_file() else None
+
+
+def frame_files(depth_path: Path) -> list[Path]:
+    """The files besides the depth image a frame is read from: its camera_params.json and colour image."""
+    found = [Path(depth_path).parent / CAMERA_PARAMS, colour_sibling(Path(depth_path))]
+    return [path for path in found if path is not None and path.is_file()]
+
+
+#: the last chunk of every complete PNG file (IEND, its length and CRC)
+_PNG_END = b"\x00\x00\x00\x00IEND\xaeB`\x82"
+
+
+def _whole_png(path: Path, what: str) -> None:
+    """Refuse a PNG cut short (open3d reads one as an all-zero image, without an error)."""
+    with open(path, "rb") as stream:
+        stream.seek(max(0, path.stat().st_size - 64))
+        if _PNG_END not in stream.read():
+            raise ScanError(f"{what} is truncated or corrupt: no PNG end chunk (IEND)")
+
+
 def read_rgbd(depth_path: str | os.PathLike, *, intrinsics: dict[str, float] | None = None,
               depth_scale: float | None = None, color_path: str | os.PathLike | None = None) -> Cloud:
     """An organized cloud from a 16-bit depth PNG (+ an 8-bit colour PNG), camera at the origin.
@@ -194,6 +220,7 @@ def read_rgbd(depth_path: str | os.PathLike, *, intrinsics: dict[str, float] | N
     if intrinsics is None:
         intrinsics = read_intrinsics(depth_path.parent / CAMERA_PARAMS)
     scale = float(depth_scale if depth_scale is not None else intrinsics.get("depth_scale", DEFAULT_DEPTH_SCALE))
+    _whole_png(depth_path, "depth image")
     with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
         depth = np.asarray(o3d.io.read_image(str(depth_path)))
     if depth.ndim != 2 or depth.dtype != np.uint16:
@@ -205,11 +232,11 @@ def read_rgbd(depth_path: str | os.PathLike, *, intrinsics: dict[str, float] | N
                         f"{int(expected[0])} x {int(expected[1] or height)}")
     is_pair = depth_path.name.lower().endswith(DEPTH_SUFFIX)
     name = depth_path.name[: -len(DEPTH_SUFFIX)] if is_pair else depth_path.stem
-    if color_path is None and is_pair:
-        sibling = depth_path.with_name(name + COLOR_SUFFIX)
-        color_path = sibling if sibling.is_file() else None
+    if color_path is None:
+        color_path = colour_sibling(depth_path)
     colors = None
     if color_path is not None:
+        _whole_png(Path(color_path), f"colour image {Path(color_path).name}")
         with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
             color = np.asarray(o3d.io.read_image(str(color_path)))
         if color.shape[:2] != (height, width) or color.dtype != np.uint8 or color.ndim != 3:
@@ -236,6 +263,13 @@ def one_line(text: str) -> str:
     """``text`` on one printable line: whitespace runs become one space, other control characters,
     stray bytes (surrogate escapes from file names) and the like are written as escapes."""
     text = " ".join(text.split())
+    text = text.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
+
+
+def shown_path(path: str | os.PathLike) -> str:
+    """A file name as printed: control characters (a newline) and stray bytes as escapes, spaces kept."""
+    text = os.fspath(path)
     text = text.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
     return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
 
@@ -299,7 +333,7 @@ def _read_ply(path: Path) -> Cloud:
             raise ScanError("not a PLY file (no 'ply' magic line)")
         stream.seek(0)
         offset = _data_offset(path, b"end_header")
-        text = b"format ascii" in stream.read(offset)
+        text = any(line.strip().startswith(b"format ascii") for line in stream.read(offset).split(b"\n"))
         if text:  # plyfile closes a text stream it reads; it reads the file from its name instead
             rows = stream.read().split(b"\n")
         else:
@@ -349,12 +383,18 @@ def _read_ply(path: Path) -> Cloud:
                  viewpoint=viewpoint)
 
 
+def _finite_viewpoint(position: np.ndarray) -> np.ndarray:
+    if not np.all(np.isfinite(position)):
+        raise ScanError(f"viewpoint is not a finite point: {' '.join(repr(float(v)) for v in position)}")
+    return position
+
+
 def _viewpoint_from_comments(comments: list[str]) -> np.ndarray | None:
     for comment in comments:
         if comment.startswith(_VIEWPOINT_COMMENT):
             values = comment[len(_VIEWPOINT_COMMENT):].split()
             if len(values) == 3 and _first_non_number([v.encode() for v in values]) is None:
-                return np.array([float(v) for v in values])
+                return _finite_viewpoint(np.array([float(v) for v in values]))
             raise ScanError(f"malformed '{_VIEWPOINT_COMMENT}' comment: {comment!r}")
     return None
 
@@ -457,7 +497,7 @@ def _read_pcd(path: Path) -> Cloud:
     if viewpoint:
         if len(viewpoint) != 7 or _first_non_number([v.encode() for v in viewpoint]) is not None:
             raise ScanError(f"PCD VIEWPOINT must be 7 numbers: {' '.join(viewpoint)!r}")
-        position = np.array([float(v) for v in viewpoint[:3]])
+        position = _finite_viewpoint(np.array([float(v) for v in viewpoint[:3]]))
     return Cloud(points, normals=None if normals is None else normals.astype(np.float64), colors=colors,
                  attrs=attrs, name=safe_name(path.stem), viewpoint=position)
 

@@ -402,13 +402,16 @@ class MeshLabSession:
         _RECORDED.pop(self.meshset, None)
         self.layers = {}
         self.source = doc.source
+        families: dict[str, int] = {}
         for cloud in doc.layers:
             add_layer(self.meshset, cloud)
             mesh_id = self.meshset.current_mesh_id()
+            # layers of one name are one object's (the sample one of our filters completed, and the
+            # layer it was sampled from): a deletion among them hands the object on within them
             self.layers[mesh_id] = _LayerInfo(
                 cloud.name, cloud.role, cloud.viewpoint, dict(cloud.meta),
                 {k: v.dtype for k, v in cloud.attrs.items() if k not in (SELECTION_ATTR, QUALITY_ATTR)}, cloud,
-                lineage=mesh_id)
+                lineage=families.setdefault(cloud.name, mesh_id))
         ids = self.mesh_ids()
         if ids:
             self.meshset.set_current_mesh(ids[min(max(doc.current, 0), len(ids) - 1)])
@@ -420,9 +423,14 @@ class MeshLabSession:
         import pymeshlab
 
         targets = [i for i in self.mesh_ids() if self.layers[i].role == "object"]
-        once = step.python_name in ALL_LAYER_FILTERS or any(step.kwargs.get(flag) is True for flag in ALL_LAYER_FLAGS)
+        # a built-in that goes over every layer itself, or names the meshes it works on (Hausdorff
+        # Distance between meshes 0 and 1), runs once, as in MeshLab, on the first object layer, or
+        # on the current layer when no object is left (a table with nothing on it turns all the same)
+        once = (step.python_name in ALL_LAYER_FILTERS or bool(step.mesh_params)
+                or any(step.kwargs.get(flag) is True for flag in ALL_LAYER_FLAGS))
         if once:
-            targets = targets[:1]  # the filter itself goes over every layer: once, as in MeshLab
+            ids = self.mesh_ids()
+            targets = targets[:1] or ([self.meshset.current_mesh_id()] if ids else [])
         # where every layer is, to tell after each run whether a matrix moved it (vertices are read
         # again only for a layer whose count, matrix or bounding box changed)
         positions = {i: (self._fingerprint(i), self._vertices(i)) for i in self.mesh_ids()}
@@ -490,7 +498,7 @@ class MeshLabSession:
                 # object back); another object's layer, or the table, stays what it is
                 heir = current if len(targets) == 1 else _heir([i for i in order if self.layers[i].lineage == info.lineage],
                                                               target, after)
-                if heir is not None:
+                if heir is not None and self.layers[heir].role != "support":  # the table is never the object
                     self.layers[heir] = dataclasses.replace(self.layers[heir], name=info.name, role=info.role)
             elif current != target:
                 # MeshLab made another layer current: it carries on as the object
@@ -709,9 +717,18 @@ class LayerModel:
     layer count depends on the data, the ids are unknown and only negative ids are refused.
     """
 
-    def __init__(self) -> None:
-        self.ids: list[int] | None = [0]
-        self.next_id, self.current = 1, 0
+    def __init__(self, ids: list[int] | None = None, current: int | None = None) -> None:
+        self.ids: list[int] | None = [0] if ids is None else list(ids)
+        self.next_id = max(self.ids, default=-1) + 1
+        self.current = self.ids[0] if current is None and self.ids else (current if current is not None else 0)
+
+    @classmethod
+    def of_meshset(cls, meshset) -> "LayerModel":
+        """The model of a chain run on ``meshset`` as it is: its mesh ids and current mesh (MeshLab
+        numbers new meshes after the highest id it ever gave; the ids left are the best guess)."""
+        session = MeshLabSession(meshset)
+        ids = session.mesh_ids()
+        return cls(ids, meshset.current_mesh_id() if ids else None)
 
     def describe(self) -> str:
         return ", ".join(map(str, self.ids)) if self.ids else "none"

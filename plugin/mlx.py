@@ -58,14 +58,15 @@ def _suggest(name: str) -> str:
     return f"did you mean {' or '.join(repr(c) for c in close)}? " if close else ""
 
 
-def parse_mlx(text: str | bytes, source: str = "<string>") -> Chain:
+def parse_mlx(text: str | bytes, source: str = "<string>", layers=None) -> Chain:
     """Parse and validate a FilterScript; raise ChainError on the first problem.
 
     Forms of older MeshLab releases are translated first (see :func:`upgrade_mlx`); the chain's
-    ``changes`` list what was translated.
+    ``changes`` list what was translated. Mesh ids are followed from ``layers`` (a
+    :class:`~symfilter.plugin.meshlab.LayerModel`; by default one loaded scan, id 0).
     """
     root, changes = _read_tree(text, source)
-    return Chain(tuple(_steps(root, source)), source, tuple(changes))
+    return Chain(tuple(_steps(root, source, layers)), source, tuple(changes))
 
 
 def _read_tree(text: str | bytes, source: str) -> tuple[ET.Element, list[str]]:
@@ -86,12 +87,12 @@ def _read_tree(text: str | bytes, source: str) -> tuple[ET.Element, list[str]]:
     return root, changes + _upgrade_tree(root, source)
 
 
-def _steps(root: ET.Element, source: str) -> list[Runnable]:
+def _steps(root: ET.Element, source: str, layers=None) -> list[Runnable]:
     """The validated steps of a FilterScript tree; mesh ids followed through the layer stack."""
     from symfilter.plugin import meshlab
 
     steps: list[Runnable] = []
-    layers = meshlab.LayerModel()
+    layers = meshlab.LayerModel() if layers is None else layers
     for position, element in enumerate(root, start=1):
         name = element.get("name", "")
         where = f"{source}: filter #{position} {name!r}"
@@ -317,10 +318,11 @@ def _read_script(path: str | os.PathLike) -> tuple[bytes, str]:
     return data, shown
 
 
-def read_mlx(path: str | os.PathLike) -> Chain:
-    """Read and validate the FilterScript at ``path`` (a regular file of at most 1 MB)."""
+def read_mlx(path: str | os.PathLike, layers=None) -> Chain:
+    """Read and validate the FilterScript at ``path`` (a regular file of at most 1 MB); ``layers``
+    as in :func:`parse_mlx`."""
     data, shown = _read_script(path)
-    return parse_mlx(data, shown)
+    return parse_mlx(data, shown, layers)
 
 
 def upgrade_mlx_file(path: str | os.PathLike, output: str | os.PathLike) -> list[str]:

@@ -104,3 +104,63 @@ def test_an_in_place_chain_leaves_the_layer_it_ran_on_current():
     symfilter.run_chain_on_meshset(meshset, SAMPLES / "chains" / "symfilter.mlx", keep_input=False)
     assert meshset.current_mesh_id() == 1 and meshset.current_mesh().label() == "cylinder"
     assert meshset.current_mesh().vertex_number() > 12101  # completed in place
+
+
+def _hausdorff(sampled: int, target: int) -> str:
+    return (f'<filter name="Hausdorff Distance"><Param name="SampledMesh" type="RichMesh" value="{sampled}"/>'
+            f'<Param name="TargetMesh" type="RichMesh" value="{target}"/><Param name="SaveSample" type="RichBool" '
+            'value="true"/><Param name="SampleNum" type="RichInt" value="300"/></filter>')
+
+
+def test_a_builtin_naming_its_meshes_runs_once(tmp_path):
+    """Hausdorff Distance between meshes 0 and 1 after separate: one pair of sample layers, as
+    pymeshlab makes (before: one pair per object layer, six)."""
+    _run(tmp_path, "hausdorff", SEPARATE, _hausdorff(0, 1))
+    layers = sorted(p.name for p in (tmp_path / "hausdorff" / "tabletop").glob("*.ply"))
+    assert sum("Hausdorff" in name for name in layers) == 2, layers
+
+
+@pytest.mark.parametrize("made", [DUPLICATE, SAMPLE])
+def test_an_object_completed_in_a_layer_made_from_it_comes_back_when_that_is_deleted(tmp_path, made):
+    """Separate, Poisson-disk (or Duplicate), Symmetry Complete, Delete Current Mesh: every object's
+    own layer comes back (before: only the table was left)."""
+    _, plain = _run(tmp_path, "plain", SEPARATE)
+    _, result = _run(tmp_path, "made", SEPARATE, made, COMPLETE, DELETE)
+    assert len(result) == len(plain)
+    assert np.unique(result.attrs["object"]).tolist() == [-1, 0, 1, 2]
+
+
+def test_a_table_with_nothing_on_it_still_turns_with_all_its_layers(tmp_path):
+    table = load_scan(SCENE)
+    alone = table.select(table.attrs["object"] < 0)
+    from symfilter.plugin.io import save_ply
+
+    save_ply(alone, tmp_path / "table.ply")
+    chain = tmp_path / "turn.mlx"
+    chain.write_text("<!DOCTYPE FilterScript>\n<FilterScript>\n" + SEPARATE + (
+        '<filter name="Transform: Rotate"><Param name="rotAxis" type="RichEnum" value="2" enum_cardinality="4"/>'
+        '<Param name="angle" type="RichDynamicFloat" value="90" min="-360" max="360"/>'
+        '<Param name="ToAll" type="RichBool" value="true"/></filter>') + "\n</FilterScript>\n")
+    result = CliRunner().invoke(main, ["run", str(chain), str(tmp_path / "table.ply"), "-o", str(tmp_path / "out")])
+    assert result.exit_code == 0, result.output
+    turned = load_scan(tmp_path / "out" / "table.ply")
+    quarter = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    np.testing.assert_allclose(turned.points, alone.points @ quarter.T, atol=1e-9)  # before: not turned at all
+    np.testing.assert_allclose(turned.viewpoint, quarter @ alone.viewpoint, atol=1e-9)
+
+
+def test_an_in_place_chain_names_the_meshsets_own_meshes(tmp_path):
+    """keep_input=False on a MeshSet of three scans: a chain comparing meshes 1 and 2 is checked against
+    the MeshSet's ids, not one scan's (before: 'names mesh 1, but the chain has mesh id(s) 0 here')."""
+    chain = tmp_path / "compare.mlx"
+    chain.write_text("<!DOCTYPE FilterScript>\n<FilterScript>\n" + _hausdorff(1, 2) + "\n</FilterScript>\n")
+    ours, theirs = symfilter.MeshSet(), pymeshlab.MeshSet()
+    for meshset in (ours, theirs):
+        for name in ("box", "cylinder", "house"):
+            meshset.load_new_mesh(str(SAMPLES / "scans" / f"{name}.ply"))
+        meshset.set_current_mesh(1)
+    symfilter.run_chain_on_meshset(ours, chain, keep_input=False)
+    theirs.load_filter_script(str(chain))
+    theirs.apply_filter_script()
+    assert ours.mesh_number() == theirs.mesh_number() == 5
+    assert ours.current_mesh_id() == theirs.current_mesh_id()
