@@ -297,9 +297,10 @@ def stage_scan(path: Path, stem: str, chain: Chain, stage_dir: Path, **options: 
 def commit_outputs(stage_dir: Path, out_dir: Path, stem: str) -> None:
     """Move a staged output set into ``out_dir`` with renames, the result PLY last.
 
-    The old PLY goes first and the new one lands last, so at every instant either a complete set
-    stands under ``STEM.ply`` or no ``STEM.ply`` does. The layer folder is replaced whole: no old
-    layer file survives a rerun with a shorter chain.
+    The old set is moved aside first, its PLY first, and the new PLY lands last, so at every instant
+    either a complete set stands under ``STEM.ply`` or no ``STEM.ply`` does; when a rename fails the
+    old set is put back. The layer folder is replaced whole: no old layer file survives a rerun with
+    a shorter chain.
     """
     layers, ply, mlp, report = (out_dir / name for name in output_names(stem))
     for target in (ply, mlp, report):
@@ -307,21 +308,45 @@ def commit_outputs(stage_dir: Path, out_dir: Path, stem: str) -> None:
             raise OutputError(errno.EISDIR, f"cannot write {target.name}: a folder of that name is in the way")
     if (layers.exists() or layers.is_symlink()) and not (layers.is_dir() and not layers.is_symlink()):
         raise OutputError(errno.ENOTDIR, f"cannot write {stem}/: a file of that name is in the way")
+    previous = stage_dir / ".previous"  # the old set, moved aside whole, back in place if a rename fails
+    moved: list[Path] = []
+    installed: list[Path] = []
     step = ply.name
     try:
-        ply.unlink(missing_ok=True)
-        if layers.is_dir():
-            os.rename(layers, stage_dir / ".replaced-layers")
+        previous.mkdir()
+        for target in (ply, layers, mlp, report):  # the PLY first: no complete set is marked from here on
+            if target.exists() or target.is_symlink():
+                step = target.name
+                os.rename(target, previous / target.name)
+                moved.append(target)
         step = f"{stem}/"
         if (stage_dir / stem).is_dir():
             os.rename(stage_dir / stem, layers)
         else:  # a chain that left no layer still gets its (empty) folder: the set is always four
             layers.mkdir()
+        installed.append(layers)
         for target in (mlp, report, ply):
             step = target.name
             os.replace(stage_dir / target.name, target)
+            installed.append(target)
     except OSError as error:
+        _put_back(moved, installed, previous)
         raise OutputError(error.errno, f"cannot write {step}: {error.strerror or error}") from None
+
+
+def _put_back(moved: list[Path], installed: list[Path], previous: Path) -> None:
+    """After a failed commit: take out what was installed of the new set and rename the old one back,
+    its PLY last, as far as the file system lets us (a rerun that fails keeps the result it found)."""
+    for target in installed:
+        try:
+            shutil.rmtree(target) if target.is_dir() and not target.is_symlink() else target.unlink()
+        except OSError:
+            pass
+    for target in sorted(moved, key=lambda path: path.suffix == ".ply"):
+        try:
+            os.rename(previous / target.name, target)
+        except OSError:
+            pass
 
 
 def _commit(outcome: ScanOutcome, stage_dir: Path, out_dir: Path) -> ScanOutcome:

@@ -107,3 +107,36 @@ def test_the_mesh_filter_is_reachable_on_a_meshset():
     layers = meshset.mesh(method="convex-hull")  # before: pymeshlab's mesh(id) refused the keyword
     assert len(layers) == 1 and layers[0].faces is not None and len(layers[0].faces) > 0
     assert meshset.mesh(0).vertex_number() == 12464  # pymeshlab's own still answers with an id
+
+
+@pytest.mark.parametrize("failing", ["ply", "json", "folder"])
+def test_a_rerun_that_cannot_write_keeps_the_result_it_found(tmp_path, monkeypatch, failing):
+    """The old set is moved aside and put back when a rename fails (before: its PLY was deleted first,
+    so a failed rerun left an incomplete set; found with chattr +i on a layer folder)."""
+    import os
+
+    from symfilter.plugin import batch
+
+    out, stage = tmp_path / "out", tmp_path / "out" / ".stage"
+    names = batch.output_names("scan")  # layers folder, ply, mlp, json
+    for root, text in ((out, "old"), (stage, "new")):
+        root.mkdir(parents=True, exist_ok=True)
+        (root / ("scan" if root == stage else names[0])).mkdir()
+        (root / ("scan" if root == stage else names[0]) / "00-scan.ply").write_text(text)
+        for name in names[1:]:
+            (root / name).write_text(text)
+    blocked = {"ply": names[1], "json": names[3], "folder": names[0]}[failing]
+
+    def guard(real):
+        def call(source, target, *rest):
+            if Path(source).parent == stage and Path(target).name == blocked:  # installing the new one
+                raise PermissionError(1, "Operation not permitted")
+            return real(source, target, *rest)
+        return call
+
+    monkeypatch.setattr(batch.os, "rename", guard(os.rename))
+    monkeypatch.setattr(batch.os, "replace", guard(os.replace))
+    with pytest.raises(batch.OutputError):
+        batch.commit_outputs(stage, out, "scan")
+    assert [(out / name).read_text() for name in names[1:]] == ["old", "old", "old"]
+    assert (out / names[0] / "00-scan.ply").read_text() == "old"
