@@ -21,7 +21,7 @@ from scipy.spatial import cKDTree
 
 from symfilter.plugin.cloud import ATTRIBUTES, Cloud, Document
 from symfilter.plugin.io import kept_cwd, safe_name
-from symfilter.plugin.motion import affine_motion, moved_layer
+from symfilter.plugin.motion import affine_motion, is_flat, maps, moved_layer
 from symfilter.plugin.params import ParamError, parse_float, parse_int
 from symfilter.plugin.script import FilterError
 
@@ -454,6 +454,7 @@ class MeshLabSession:
                 message = " ".join(str(error).split())
                 raise FilterError(f"{where}: {message}") from None
             after = self.mesh_ids()
+            motions = {}
             for moved_id in after:
                 fingerprint = self._fingerprint(moved_id)
                 known = positions.get(moved_id)
@@ -461,12 +462,21 @@ class MeshLabSession:
                     continue
                 vertices = self._vertices(moved_id)
                 positions[moved_id] = (fingerprint, vertices)
-                # a matrix moved the layer (pending or frozen): what it carries moves with it
-                motion = None if known is None else affine_motion(known[1], vertices)
-                if motion is not None:
-                    moved = self.layers[moved_id]
-                    viewpoint, meta = moved_layer(moved.viewpoint, moved.meta, *motion)
-                    self.layers[moved_id] = dataclasses.replace(moved, viewpoint=viewpoint, meta=meta)
+                if known is not None and known[1].shape == vertices.shape:
+                    motions[moved_id] = (known[1], vertices, affine_motion(known[1], vertices))
+            for moved_id, (was, now, motion) in motions.items():
+                # a matrix moved the layer (pending or frozen): what it carries moves with it. A flat
+                # layer (or one of a few points) cannot tell a mirror across its plane from a turn by its
+                # own vertices: the matrix of a layer that is not flat, moved by the same run, decides
+                # when it fits this one too
+                if motion is None or is_flat(was):
+                    motion = next((other for w, _, other in motions.values() if other is not None
+                                   and not is_flat(w) and maps(was, now, *other)), motion)
+                if motion is None:
+                    continue
+                moved = self.layers[moved_id]
+                viewpoint, meta = moved_layer(moved.viewpoint, moved.meta, *motion)
+                self.layers[moved_id] = dataclasses.replace(moved, viewpoint=viewpoint, meta=meta)
             for new in (i for i in after if i not in before):
                 # a layer a filter creates inherits what the filter ran on (viewpoint, attributes)
                 self.layers[new] = dataclasses.replace(info, name=_layer_name(self.meshset.mesh(new).label()),

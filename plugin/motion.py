@@ -26,7 +26,6 @@ def affine_motion(before: np.ndarray, after: np.ndarray) -> tuple[np.ndarray, np
         return None
     centre, target = before.mean(axis=0), after.mean(axis=0)
     local, moved = before - centre, after - target
-    size = max(float(np.ptp(before, axis=0).max()), float(np.ptp(after, axis=0).max()), 1e-300)
     spread = np.linalg.svd(local, compute_uv=False)
     if len(before) >= MIN_AFFINE_VERTICES and spread[-1] > 1e-6 * spread[0]:
         linear = np.linalg.lstsq(local, moved, rcond=None)[0].T
@@ -44,9 +43,24 @@ def affine_motion(before: np.ndarray, after: np.ndarray) -> tuple[np.ndarray, np
     if stretch[-1] <= 1e-9 * stretch[0]:  # flattened: nothing the layer carried can follow it
         return None
     offset = target - linear @ centre
-    if np.abs(before @ linear.T + offset - after).max() > AFFINE_TOLERANCE * size:
+    if not maps(before, after, linear, offset):
         return None
     return linear, offset
+
+
+def is_flat(points: np.ndarray) -> bool:
+    """Whether the (n, 3) points fix no matrix across one plane (all on it, or fewer than a general fit needs)."""
+    if len(points) < MIN_AFFINE_VERTICES:
+        return True
+    spread = np.linalg.svd(points - points.mean(axis=0), compute_uv=False)
+    return bool(spread[-1] <= 1e-6 * spread[0])
+
+
+def maps(before: np.ndarray, after: np.ndarray, linear: np.ndarray, offset: np.ndarray) -> bool:
+    """Whether ``x -> linear x + offset`` takes every ``before`` vertex onto its ``after`` one, to roundoff."""
+    size = max(float(np.ptp(before, axis=0).max()), float(np.ptp(after, axis=0).max()), 1e-300)
+    roundoff = 1e-12 * max(float(np.abs(before).max()), float(np.abs(after).max()))  # a one-point layer's scale
+    return bool(np.abs(before @ linear.T + offset - after).max() <= AFFINE_TOLERANCE * size + roundoff)
 
 
 def _point(value, linear: np.ndarray, offset: np.ndarray) -> list[float]:

@@ -182,3 +182,19 @@ def test_a_layer_turned_by_hand_in_a_meshset_keeps_its_viewpoint_and_support(fre
         return sum(len(layer) for layer in meshset.symmetry_complete() if layer.role == "object")
 
     assert completed(True) == pytest.approx(completed(False), rel=0.03)
+
+
+def test_a_flat_table_mirrored_with_its_objects_keeps_the_camera_on_its_side(tmp_path):
+    """Flip X on all layers after separate: the sample's table lies exactly on z = 0, so its own vertices
+    cannot tell the mirror from a half turn; the objects moved by the same run decide (before: the
+    table's viewpoint landed below it, at z = -4.75)."""
+    flip = ('<filter name="Transform: Flip and/or swap axis"><Param name="flipX" type="RichBool" value="true"/>'
+            '<Param name="Freeze" type="RichBool" value="true"/><Param name="allLayers" type="RichBool" value="true"/>'
+            '</filter>\n')
+    chain = tmp_path / "flip.mlx"
+    chain.write_text((SAMPLES / "chains" / "tabletop.mlx").read_text().replace("</FilterScript>", flip + "</FilterScript>"))
+    result = CliRunner().invoke(main, ["run", str(chain), str(SCENE), "-o", str(tmp_path / "out")])
+    assert result.exit_code == 0, result.output
+    camera = load_scan(SCENE).viewpoint * [-1.0, 1.0, 1.0]
+    for layer in sorted((tmp_path / "out" / "tabletop").glob("*.ply")):
+        np.testing.assert_allclose(load_scan(layer).viewpoint, camera, atol=1e-9, err_msg=layer.name)
