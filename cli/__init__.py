@@ -296,7 +296,12 @@ def _write_chain(steps, output):
 
 
 def _bind(spec, **args):
-    return spec.bind(**args)
+    from symfilter.plugin.params import ParamError
+
+    try:
+        return spec.bind(**args)
+    except ParamError as error:  # a value the option's type lets through (nan): one line, exit 2
+        _fail(str(error))
 
 
 for _spec in registry.specs():

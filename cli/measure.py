@@ -104,9 +104,16 @@ def scan(mesh, output, azimuth, elevation, distance, extrinsic, width, height, f
     if width * height > MAX_PIXELS:
         _fail(f"--width x --height = {width} x {height} = {width * height} pixels, over the {MAX_PIXELS} "
               "(2048 x 2048) limit")
-    for name, value in (("azimuth", azimuth), ("elevation", elevation), ("focal", focal)):
-        if not np.isfinite(value):
+    for name, value in (("azimuth", azimuth), ("elevation", elevation), ("focal", focal), ("noise-scale", noise_scale),
+                        ("tail-noise", tail_noise), ("distance", distance), ("target-diagonal", target_diagonal),
+                        ("edge-keep", edge_keep)):
+        if value is not None and not np.isfinite(value):  # inf noise made a scan of infinite points
             _fail(f"--{name} must be finite: {value}")
+    written = [path.resolve() for path in (output, gt) if path is not None]
+    if mesh.resolve() in written:
+        _fail(f"{mesh}: the mesh would be overwritten by its own scan; write it elsewhere (-o, --gt)")
+    if gt is not None and gt.resolve() == output.resolve():
+        _fail(f"{output}: -o and --gt name the same file")
     source = _load(mesh)
     if not source.is_mesh:
         _fail(f"{mesh}: has no faces; scanning needs a triangle mesh")
@@ -127,10 +134,16 @@ def scan(mesh, output, azimuth, elevation, distance, extrinsic, width, height, f
     if len(result) == 0:
         click.echo(f"symfilter: error: {mesh}: the camera sees nothing of the mesh", err=True)
         sys.exit(1)
-    save_ply(result.to_cloud(name=output.stem), output)
+    truth = Cloud(sample_surface(result.vertices, result.faces, n=gt_points, seed=seed)) if gt else None
+    for path, cloud in ((output, result.to_cloud(name=output.stem)), (gt, truth)):
+        if path is None:
+            continue
+        try:
+            save_ply(cloud, path)
+        except OSError as error:
+            _fail(f"cannot write {path}: {error.strerror or error}")
     click.echo(f"{output}: {len(result)} points, camera at {np.round(result.camera_position, 4).tolist()}")
     if gt:
-        save_ply(Cloud(sample_surface(result.vertices, result.faces, n=gt_points, seed=seed)), gt)
         click.echo(f"{gt}: {gt_points} ground-truth surface points")
 
 

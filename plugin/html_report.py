@@ -96,6 +96,7 @@ def _object_summary(filter_name: str, item: dict[str, Any]) -> dict[str, Any]:
                      if rotation.get("accepted") else rotation.get("rejected_because")),
         "judged": [{k: p.get(k) for k in ("support", "consistency", "violation", "gain", "score", "rejected_because")
                     if p.get(k) not in (None, "")} | {"accepted": bool(p.get("accepted"))} for p in judged[:8]],
+        "kept": sum(bool(p.get("accepted")) for p in judged),  # all of them: the table shows the first 8
     }
 
 
@@ -234,7 +235,7 @@ def _section(entry: ScanEntry, png: bytes | None, mlp_prefix: str) -> str:
                    f"({entry.synthesized} synthesized) · <span class='key'>seconds</span> "
                    f"{_fmt(entry.seconds)} ({stages})</p>")
     for obj in entry.objects:
-        kept = sum(p["accepted"] for p in obj["judged"])
+        kept = obj.get("kept", sum(p["accepted"] for p in obj["judged"]))
         out.append(f"<p><span class='key'>{esc(str(obj['layer']))}</span> {esc(obj['filter'])}: "
                    f"{_fmt(obj['candidates'])} candidates, {kept} plane(s) kept; rotation: {esc(_fmt(obj['rotation']))}</p>")
         if obj["judged"]:
