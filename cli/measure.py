@@ -168,6 +168,10 @@ def evaluate_command(pred, gt, tau, gt_points, seed, camera, as_json):
 
     from symfilter.plugin.io import one_line
 
+    if not np.isfinite(tau):  # the option's range lets nan through; it is no file's fault
+        _fail(f"--tau must be finite: {tau}")
+    if camera and not np.isfinite(np.asarray(camera, dtype=float)).all():
+        _fail(f"--camera must be a finite point: {' '.join(map(str, camera))}")
     predicted, truth = _load(pred), _load(gt)
     mask, surface = None, None
     try:

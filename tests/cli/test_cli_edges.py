@@ -60,3 +60,11 @@ def test_the_html_report_counts_every_kept_plane():
     summary = _object_summary("symmetry-complete", {"layer": "box", "planes": [{"accepted": True}] * 2 + judged})
     assert summary["kept"] == 3 and len(summary["judged"]) == 8  # before: 2 of the 3 (only the first 8 looked at)
     json.dumps(summary)
+
+
+@pytest.mark.parametrize("arguments, words", [(["--tau", "nan"], "--tau must be finite"),
+                                              (["--camera", "nan", "0", "0"], "--camera must be a finite point")])
+def test_eval_blames_the_option_not_a_file(arguments, words):
+    result = CliRunner().invoke(main, ["eval", str(SAMPLES / "scans" / "box.ply"), str(BOX), *arguments])
+    _one_line_usage_error(result, words)  # before: "…/box.ply: 'tau' must be > 0: nan"
+    assert "box.ply" not in result.output
