@@ -429,8 +429,7 @@ class MeshLabSession:
         once = (step.python_name in ALL_LAYER_FILTERS or bool(step.mesh_params)
                 or any(step.kwargs.get(flag) is True for flag in ALL_LAYER_FLAGS))
         if once:
-            ids = self.mesh_ids()
-            targets = targets[:1] or ([self.meshset.current_mesh_id()] if ids else [])
+            targets = targets[:1] or ([self.meshset.current_mesh_id()] if self.meshset.mesh_number() else [])
         # where every layer is, to tell after each run whether a matrix moved it (vertices are read
         # again only for a layer whose count, matrix or bounding box changed)
         positions = {i: (self._fingerprint(i), self._vertices(i)) for i in self.mesh_ids()}
@@ -463,15 +462,16 @@ class MeshLabSession:
                 vertices = self._vertices(moved_id)
                 positions[moved_id] = (fingerprint, vertices)
                 if known is not None and known[1].shape == vertices.shape:
-                    motions[moved_id] = (known[1], vertices, affine_motion(known[1], vertices))
-            for moved_id, (was, now, motion) in motions.items():
+                    motions[moved_id] = (known[1], vertices, affine_motion(known[1], vertices), is_flat(known[1]))
+            # matrices read off layers that fix one (not flat)
+            general = [motion for _, _, motion, flat in motions.values() if motion is not None and not flat]
+            for moved_id, (was, now, motion, flat) in motions.items():
                 # a matrix moved the layer (pending or frozen): what it carries moves with it. A flat
                 # layer (or one of a few points) cannot tell a mirror across its plane from a turn by its
                 # own vertices: the matrix of a layer that is not flat, moved by the same run, decides
                 # when it fits this one too
-                if motion is None or is_flat(was):
-                    motion = next((other for w, _, other in motions.values() if other is not None
-                                   and not is_flat(w) and maps(was, now, *other)), motion)
+                if motion is None or flat:
+                    motion = next((other for other in general if maps(was, now, *other)), motion)
                 if motion is None:
                     continue
                 moved = self.layers[moved_id]
@@ -578,15 +578,20 @@ class MeshLabSession:
         return cloud.replace(attrs=attrs)
 
 
-def _heir(family: list[int], deleted: int, after: list[int]) -> int | None:
-    """The layer of ``family`` (ids in MeshSet order, ``deleted`` among them) that MeshLab would make
-    current on deleting ``deleted`` in a MeshSet of that family alone: the one now at its place, else
-    the first; None when no other one is left."""
-    position = family.index(deleted)
-    left = [i for i in family if i != deleted and i in after]
+def current_after_delete(ids: list[int], deleted: int) -> int | None:
+    """The mesh MeshLab makes current on deleting the current ``deleted`` from meshes ``ids`` (in id
+    order, ``deleted`` among them): the one now at its place, else the first; None when none is left."""
+    position = ids.index(deleted)
+    left = [i for i in ids if i != deleted]
     if not left:
         return None
     return left[position] if position < len(left) else left[0]
+
+
+def _heir(family: list[int], deleted: int, after: list[int]) -> int | None:
+    """The layer of ``family`` (ids in MeshSet order, ``deleted`` among them) that MeshLab would make
+    current on deleting ``deleted`` in a MeshSet of that family alone (those still in ``after``)."""
+    return current_after_delete([i for i in family if i == deleted or i in after], deleted)
 
 
 def _layer_name(label: str) -> str:
@@ -730,7 +735,7 @@ class LayerModel:
     def __init__(self, ids: list[int] | None = None, current: int | None = None) -> None:
         self.ids: list[int] | None = [0] if ids is None else list(ids)
         self.next_id = max(self.ids, default=-1) + 1
-        self.current = self.ids[0] if current is None and self.ids else (current if current is not None else 0)
+        self.current = current if current is not None else (self.ids[0] if self.ids else 0)
 
     @classmethod
     def of_meshset(cls, meshset) -> "LayerModel":
@@ -754,12 +759,11 @@ class LayerModel:
         if effect is None or self.ids is None:
             return
         if effect.get("deletes") == "current":
-            position = self.ids.index(self.current)
-            self.ids.remove(self.current)
-            if not self.ids:
+            current = current_after_delete(self.ids, self.current)
+            if current is None:
                 raise ParamError("deletes the only layer, and MeshLab then has no current mesh")
-            # MeshLab makes current the layer that now holds the deleted one's place, else the first
-            self.current = self.ids[position] if position < len(self.ids) else self.ids[0]
+            self.ids.remove(self.current)
+            self.current = current
             return
         adds = effect.get("adds", 0)
         if adds == "unknown":

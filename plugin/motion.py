@@ -26,8 +26,7 @@ def affine_motion(before: np.ndarray, after: np.ndarray) -> tuple[np.ndarray, np
         return None
     centre, target = before.mean(axis=0), after.mean(axis=0)
     local, moved = before - centre, after - target
-    spread = np.linalg.svd(local, compute_uv=False)
-    if len(before) >= MIN_AFFINE_VERTICES and spread[-1] > 1e-6 * spread[0]:
+    if not is_flat(before):
         linear = np.linalg.lstsq(local, moved, rcond=None)[0].T
     else:
         # too few vertices to test a general matrix (4 fit any change exactly), or a flat layer, which
@@ -49,8 +48,9 @@ def affine_motion(before: np.ndarray, after: np.ndarray) -> tuple[np.ndarray, np
 
 
 def is_flat(points: np.ndarray) -> bool:
-    """Whether the (n, 3) points fix no matrix across one plane (all on it, or fewer than a general fit needs)."""
-    if len(points) < MIN_AFFINE_VERTICES:
+    """Whether the (n, 3) points fix no matrix across one plane (all on it, fewer than a general fit
+    needs, or not all finite)."""
+    if len(points) < MIN_AFFINE_VERTICES or not np.isfinite(points).all():
         return True
     spread = np.linalg.svd(points - points.mean(axis=0), compute_uv=False)
     return bool(spread[-1] <= 1e-6 * spread[0])
