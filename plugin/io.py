@@ -262,15 +262,12 @@ def safe_name(text: str) -> str:
 def one_line(text: str) -> str:
     """``text`` on one printable line: whitespace runs become one space, other control characters,
     stray bytes (surrogate escapes from file names) and the like are written as escapes."""
-    text = " ".join(text.split())
-    text = text.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
-    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
+    return shown_path(" ".join(text.split()))
 
 
 def shown_path(path: str | os.PathLike) -> str:
     """A file name as printed: control characters (a newline) and stray bytes as escapes, spaces kept."""
-    text = os.fspath(path)
-    text = text.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
+    text = os.fspath(path).encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
     return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
 
 
