@@ -303,8 +303,9 @@ def true_planes(data: Path = SHARED_SCANS, meshes: Path | None = None, poses_pat
     from symfilter.filters._planes import FINE_PROBE, VIOLATION_WEIGHT, plane_evidence, reflect, refine_plane
     from symfilter.filters._surface import fit_surface
     from symfilter.filters._view import DepthView
-    from symfilter.filters.symmetry_complete import NEIGHBOURS, WORK_POINTS, _oriented_support
+    from symfilter.filters.symmetry_complete import NEIGHBOURS, WORK_POINTS, _oriented_support, surface_slack
     from symfilter.measure.scanner import sample_surface
+    from symfilter.plugin import registry
     from symfilter.plugin.engine import Engine
     from symfilter.plugin.mlx import chain_of, read_mlx
 
@@ -327,7 +328,7 @@ def true_planes(data: Path = SHARED_SCANS, meshes: Path | None = None, poses_pat
             offset_cam = offset - normal_cam @ pose[:3, 3]
             points = layer.points[np.arange(0, len(layer), -(-len(layer) // WORK_POINTS))]
             surface = fit_surface(points, np.zeros(3), NEIGHBOURS)
-            slack = max(2.0 * surface.spacing, 3.0 * surface.noise)  # symmetry-complete's default tolerance
+            slack = surface_slack(surface, registry.get("symmetry-complete").param("tolerance").default)
             probe = np.arange(0, len(points), max(1, len(points) // FINE_PROBE))
             smooth, normals = surface.smooth[probe], surface.normals[probe]
             row = {"frame": frame, "object": name, "slack_mm": slack * 1000, "noise_mm": surface.noise * 1000}

@@ -171,7 +171,7 @@ def symmetry_complete(
     spacing = surface.spacing
     if not spacing > 0:
         return _unchanged(cloud, "all points coincide: nothing to mirror", warnings)
-    depth_slack = max(tolerance * spacing, 3.0 * surface.noise)
+    depth_slack = surface_slack(surface, tolerance)
     support_plane = _oriented_support(cloud.meta.get("support_plane"), points)
     margin = free_margin * _support_sigma(cloud.meta.get("support_noise"), points, viewpoint) if support_plane is not None else 0.0
     try:
@@ -240,6 +240,12 @@ def _unchanged(cloud: Cloud, why: str, warnings: list[str] = ()) -> Cloud:
     return cloud.replace(attrs={**cloud.attrs, **attrs},
                          meta={**cloud.meta, "symmetry_planes": [], "report": {"warnings": [*warnings, why],
                                                                                "accepted": []}})
+
+
+def surface_slack(surface, tolerance: float) -> float:
+    """The depth slack (model units) within which a point is on the observed ``surface`` (a
+    :class:`~symfilter.filters._surface.Surface`): ``tolerance`` point spacings, or 3 sigmas of its noise."""
+    return max(tolerance * surface.spacing, 3.0 * surface.noise)
 
 
 #: A support measured at more than this factor nearer or farther than the object is not its table.
